@@ -1,0 +1,87 @@
+//! The honest env-steps-per-second benchmark behind `hrlnav bench`: random actions, full
+//! steps (kinematics, lidar, far and near grids, autoreset), after a short warm-up.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use serde::Serialize;
+
+use crate::agent::Policy;
+use crate::agent::random::RandomWalker;
+use crate::sim::{Action, VecEnv};
+
+/// Untimed steps before measuring (first-touch allocations, caches, thread pool).
+const WARMUP_STEPS: usize = 5;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub backend: String,
+    pub env: String,
+    pub envs: usize,
+    pub beams: usize,
+    pub far_grid: u32,
+    pub near_grid: u32,
+    pub steps: usize,
+    pub threads: usize,
+    pub wall_s: f64,
+    pub env_steps_per_sec: f64,
+    pub rays_per_sec: f64,
+    pub episodes: usize,
+    /// Wall seconds per phase; they add up to about `wall_s`.
+    pub kinematics_s: f64,
+    pub raycast_s: f64,
+    pub grids_s: f64,
+    pub reset_s: f64,
+}
+
+/// Steps `env` `steps` times with a seeded random walker and reports the rate.
+pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64) -> Result<BenchReport> {
+    let n = env.len();
+    let mut policy = RandomWalker::new(env.robot(), seed);
+    let mut actions = vec![Action::default(); n];
+    env.reset(seed)?;
+    for _ in 0..WARMUP_STEPS {
+        policy.act(env.obs(), &mut actions);
+        env.step(&actions)?;
+    }
+    env.take_timing();
+    let mut episodes = 0;
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        policy.act(env.obs(), &mut actions);
+        episodes += env.step(&actions)?.final_obs.env.len();
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let t = env.take_timing();
+    let spec = env.spec();
+    let env_steps = (n * steps) as f64;
+    Ok(BenchReport {
+        backend: env.backend_name(),
+        env: env_name.to_string(),
+        envs: n,
+        beams: spec.lidar.beams as usize,
+        far_grid: spec.far.size,
+        near_grid: spec.near.size,
+        steps,
+        threads: rayon::current_num_threads(),
+        wall_s: wall,
+        env_steps_per_sec: env_steps / wall,
+        rays_per_sec: env_steps * spec.lidar.beams as f64 / wall,
+        episodes,
+        kinematics_s: t.kinematics.as_secs_f64(),
+        raycast_s: t.raycast.as_secs_f64(),
+        grids_s: t.grids.as_secs_f64(),
+        reset_s: t.reset.as_secs_f64(),
+    })
+}
+
+impl BenchReport {
+    pub fn table(&self) -> String {
+        let pct = |s: f64| 100.0 * s / self.wall_s;
+        format!(
+            "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\n  raycast      {:.1}%\n  grids        {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
+            self.backend, self.env, self.envs, self.steps, self.beams, self.far_grid, self.near_grid,
+            self.env_steps_per_sec, self.rays_per_sec, pct(self.kinematics_s), pct(self.raycast_s), pct(self.grids_s), pct(self.reset_s), self.episodes
+        )
+    }
+}

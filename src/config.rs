@@ -1,0 +1,343 @@
+//! Configuration: serde structs mirroring `configs/default.toml`, which is embedded in the
+//! binary. A user file overrides any subset; an unknown field or an invalid value is an
+//! error that names the field and the file.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use serde::{Deserialize, Serialize};
+
+/// The embedded defaults, so no file is needed on a fresh machine.
+pub const DEFAULT_TOML: &str = include_str!("../configs/default.toml");
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub world: WorldConfig,
+    pub curriculum: CurriculumConfig,
+    pub robot: RobotConfig,
+    pub lidar: LidarConfig,
+    pub grids: GridsConfig,
+    pub episode: EpisodeConfig,
+    pub reward: RewardConfig,
+    pub sim: SimConfig,
+    pub eval: EvalConfig,
+    pub bench: BenchConfig,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum WorldKind {
+    Rooms,
+    Mazes,
+}
+
+impl WorldKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            WorldKind::Rooms => "rooms",
+            WorldKind::Mazes => "mazes",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldConfig {
+    pub kind: WorldKind,
+    /// Radius of the target pole, m.
+    pub target_radius: f32,
+    /// Minimum distance from the pole's centre to any wall, m.
+    pub target_wall_clearance: f32,
+    /// Clearance between the robot's disc and any wall at the start pose, m.
+    pub start_margin: f32,
+    /// Cell size of the uniform acceleration grid for raycasts and collision queries, m.
+    pub accel_cell: f32,
+    pub mazes: MazeConfig,
+    pub rooms: RoomsConfig,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MazeConfig {
+    pub cells_x: u32,
+    pub cells_y: u32,
+    /// Distance between wall centre lines, m.
+    pub cell_size: f32,
+    pub wall_thickness: f32,
+    /// Interior walls removed after carving the perfect maze (creates loops).
+    pub extra_openings: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoomsConfig {
+    pub pieces_min: u32,
+    pub pieces_max: u32,
+    pub room_size_min: f32,
+    pub room_size_max: f32,
+    pub corridor_width_min: f32,
+    pub corridor_width_max: f32,
+    pub corridor_length_min: f32,
+    pub corridor_length_max: f32,
+    pub corridor_probability: f32,
+    pub door_width_min: f32,
+    pub door_width_max: f32,
+    pub open_junction_probability: f32,
+    pub wall_thickness: f32,
+}
+
+/// Bounds on the geodesic start–target distance of newly drawn episodes, m.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurriculumConfig {
+    pub min_geodesic: Option<f32>,
+    pub max_geodesic: Option<f32>,
+}
+
+impl CurriculumConfig {
+    pub fn is_bounded(&self) -> bool {
+        self.min_geodesic.is_some() || self.max_geodesic.is_some()
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// Radius of the robot's disc, m.
+    pub radius: f32,
+    /// Translational velocity limits, m/s.
+    pub v_min: f32,
+    pub v_max: f32,
+    /// Angular velocity limit (symmetric), rad/s.
+    pub omega_max: f32,
+    /// Acceleration limits, m/s² and rad/s²; 0 = unlimited.
+    pub lin_acc_max: f32,
+    pub ang_acc_max: f32,
+    /// Control rate, Hz (the paper's lowest layer runs at 5 Hz).
+    pub control_hz: f32,
+    /// Longest straight chord between two collision checks, m.
+    pub max_substep_length: f32,
+    /// Gaussian odometry noise per step: translation (m) and rotation (rad) std.
+    pub odom_noise_xy: f32,
+    pub odom_noise_theta: f32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LidarConfig {
+    pub angle_min: f32,
+    pub angle_max: f32,
+    /// Number of beams; give either this or `angle_increment`.
+    pub beams: Option<u32>,
+    pub angle_increment: Option<f32>,
+    pub range_min: f32,
+    pub range_max: f32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridsConfig {
+    pub far: GridConfig,
+    pub near: GridConfig,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GridConfig {
+    /// Cells per side.
+    pub size: u32,
+    /// Half the side length, m: the grid covers [-extent, extent]² around the robot.
+    pub extent: f32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodeConfig {
+    pub max_steps_rooms: u32,
+    pub max_steps_mazes: u32,
+    /// Distance from the robot's edge to the pole's centre that counts as reached, m.
+    pub reach_radius: f32,
+}
+
+impl EpisodeConfig {
+    pub fn max_steps(&self, kind: WorldKind) -> u32 {
+        match kind {
+            WorldKind::Rooms => self.max_steps_rooms,
+            WorldKind::Mazes => self.max_steps_mazes,
+        }
+    }
+}
+
+/// `r_env`: reward from the environment (the paper's sparse term).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardConfig {
+    pub reach: f32,
+    pub collision: f32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum BackendKind {
+    Cpu,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimConfig {
+    pub envs: u32,
+    pub seed: u64,
+    pub backend: BackendKind,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalConfig {
+    pub trials: u32,
+    pub seed: u64,
+    pub envs: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchConfig {
+    pub envs: u32,
+    pub steps: u32,
+    pub seed: u64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self::from_toml_str(DEFAULT_TOML, "<embedded defaults>").expect("embedded defaults are valid")
+    }
+}
+
+impl Config {
+    /// The defaults, overridden by `path` when given.
+    pub fn load(path: Option<&Path>) -> Result<Self> {
+        match path {
+            None => Ok(Self::default()),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("cannot read config file {}", p.display()))?;
+                Self::from_toml_str(&text, &p.display().to_string())
+            }
+        }
+    }
+
+    /// Parses `text` (named `origin` in errors) over the embedded defaults.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
+        let mut merged: toml::Table = DEFAULT_TOML.parse().expect("embedded defaults parse");
+        let user: toml::Table =
+            text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
+        merge(&mut merged, user);
+        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(merged))
+            .map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))?;
+        cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        Ok(cfg)
+    }
+
+    /// Checks values serde cannot; each error names its field.
+    pub fn validate(&self) -> Result<()> {
+        fn positive(name: &str, v: f32) -> Result<()> {
+            if !(v > 0.0 && v.is_finite()) {
+                bail!("field `{name}` must be a positive number (got {v})");
+            }
+            Ok(())
+        }
+        fn non_negative(name: &str, v: f32) -> Result<()> {
+            if !(v >= 0.0 && v.is_finite()) {
+                bail!("field `{name}` must be >= 0 (got {v})");
+            }
+            Ok(())
+        }
+        fn probability(name: &str, v: f32) -> Result<()> {
+            if !(0.0..=1.0).contains(&v) {
+                bail!("field `{name}` must be in [0, 1] (got {v})");
+            }
+            Ok(())
+        }
+        fn ordered(lo_name: &str, lo: f32, hi_name: &str, hi: f32) -> Result<()> {
+            if lo > hi {
+                bail!("field `{lo_name}` ({lo}) must not exceed `{hi_name}` ({hi})");
+            }
+            Ok(())
+        }
+        let w = &self.world;
+        positive("world.target_radius", w.target_radius)?;
+        non_negative("world.target_wall_clearance", w.target_wall_clearance)?;
+        non_negative("world.start_margin", w.start_margin)?;
+        positive("world.accel_cell", w.accel_cell)?;
+        let m = &w.mazes;
+        if m.cells_x < 2 || m.cells_y < 2 {
+            bail!("fields `world.mazes.cells_x` and `cells_y` must be >= 2");
+        }
+        positive("world.mazes.cell_size", m.cell_size)?;
+        positive("world.mazes.wall_thickness", m.wall_thickness)?;
+        if m.cell_size - m.wall_thickness < 2.0 * self.robot.radius + 0.1 {
+            bail!("field `world.mazes.cell_size` leaves corridors too narrow for the robot");
+        }
+        let r = &w.rooms;
+        if r.pieces_min < 1 || r.pieces_min > r.pieces_max || r.pieces_max > 3 {
+            bail!("fields `world.rooms.pieces_min`/`pieces_max` must satisfy 1 <= min <= max <= 3");
+        }
+        positive("world.rooms.room_size_min", r.room_size_min)?;
+        ordered("world.rooms.room_size_min", r.room_size_min, "world.rooms.room_size_max", r.room_size_max)?;
+        positive("world.rooms.corridor_width_min", r.corridor_width_min)?;
+        ordered("world.rooms.corridor_width_min", r.corridor_width_min, "world.rooms.corridor_width_max", r.corridor_width_max)?;
+        ordered("world.rooms.corridor_length_min", r.corridor_length_min, "world.rooms.corridor_length_max", r.corridor_length_max)?;
+        positive("world.rooms.door_width_min", r.door_width_min)?;
+        ordered("world.rooms.door_width_min", r.door_width_min, "world.rooms.door_width_max", r.door_width_max)?;
+        if r.door_width_min < 2.0 * self.robot.radius + 0.1 {
+            bail!("field `world.rooms.door_width_min` ({}) is too narrow for the robot", r.door_width_min);
+        }
+        if r.door_width_min + 2.0 * r.wall_thickness > r.corridor_width_min.min(r.room_size_min) {
+            bail!("field `world.rooms.door_width_min` plus two wall thicknesses must fit into the narrowest piece");
+        }
+        probability("world.rooms.corridor_probability", r.corridor_probability)?;
+        probability("world.rooms.open_junction_probability", r.open_junction_probability)?;
+        positive("world.rooms.wall_thickness", r.wall_thickness)?;
+        if let (Some(lo), Some(hi)) = (self.curriculum.min_geodesic, self.curriculum.max_geodesic) {
+            ordered("curriculum.min_geodesic", lo, "curriculum.max_geodesic", hi)?;
+        }
+        let rb = &self.robot;
+        positive("robot.radius", rb.radius)?;
+        ordered("robot.v_min", rb.v_min, "robot.v_max", rb.v_max)?;
+        non_negative("robot.omega_max", rb.omega_max)?;
+        non_negative("robot.lin_acc_max", rb.lin_acc_max)?;
+        non_negative("robot.ang_acc_max", rb.ang_acc_max)?;
+        positive("robot.control_hz", rb.control_hz)?;
+        positive("robot.max_substep_length", rb.max_substep_length)?;
+        non_negative("robot.odom_noise_xy", rb.odom_noise_xy)?;
+        non_negative("robot.odom_noise_theta", rb.odom_noise_theta)?;
+        crate::sim::sensor::LidarSpec::from_config(&self.lidar)?;
+        for (name, g) in [("grids.far", &self.grids.far), ("grids.near", &self.grids.near)] {
+            if g.size == 0 || g.size > 1024 {
+                bail!("field `{name}.size` must be in 1..=1024 (got {})", g.size);
+            }
+            positive(&format!("{name}.extent"), g.extent)?;
+        }
+        let e = &self.episode;
+        if e.max_steps_rooms == 0 || e.max_steps_mazes == 0 {
+            bail!("fields `episode.max_steps_rooms`/`max_steps_mazes` must be >= 1");
+        }
+        non_negative("episode.reach_radius", e.reach_radius)?;
+        if self.sim.envs == 0 || self.eval.envs == 0 || self.bench.envs == 0 {
+            bail!("fields `sim.envs`, `eval.envs` and `bench.envs` must be >= 1");
+        }
+        Ok(())
+    }
+}
+
+/// Deep-merges `over` into `base`: tables merge key by key, everything else replaces.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}

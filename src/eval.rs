@@ -1,0 +1,135 @@
+//! Evaluation: success rate, SPL (Anderson et al. 2018), collision and timeout rates and
+//! path length over a fixed number of trials, and the runner that collects them.
+
+use anyhow::Result;
+use glam::Vec2;
+use serde::Serialize;
+
+use crate::agent::Policy;
+use crate::sim::sensor::Observations;
+use crate::sim::{Action, EpisodeInfo, VecEnv};
+use crate::world::World;
+
+/// SPL's per-episode term `S_i · l_i / max(p_i, l_i)`. A success whose shortest path could
+/// not be computed counts 0, so SPL never overstates.
+pub fn spl_term(success: bool, shortest_path: Option<f32>, path_length: f32) -> f64 {
+    match (success, shortest_path) {
+        (true, Some(l)) if l.max(path_length) > 0.0 => l as f64 / l.max(path_length) as f64,
+        (true, Some(_)) => 1.0,
+        _ => 0.0,
+    }
+}
+
+/// Success weighted by (normalised inverse) path length: the mean of [`spl_term`].
+pub fn spl(episodes: &[EpisodeInfo]) -> f64 {
+    mean(episodes.iter().map(|e| spl_term(e.success, e.shortest_path, e.path_length)))
+}
+
+fn mean(xs: impl ExactSizeIterator<Item = f64>) -> f64 {
+    let n = xs.len();
+    if n == 0 { 0.0 } else { xs.sum::<f64>() / n as f64 }
+}
+
+/// One row of the results table.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub agent: String,
+    pub env: String,
+    pub trials: usize,
+    pub success: f64,
+    pub spl: f64,
+    pub collision: f64,
+    pub timeout: f64,
+    /// Mean path driven per episode, m.
+    pub mean_path_length: f64,
+    pub mean_steps: f64,
+    pub seed: u64,
+}
+
+impl Summary {
+    pub fn new(agent: &str, env: &str, seed: u64, episodes: &[EpisodeInfo]) -> Self {
+        let rate = |f: fn(&EpisodeInfo) -> bool| mean(episodes.iter().map(|e| f(e) as u8 as f64));
+        Self {
+            agent: agent.to_string(),
+            env: env.to_string(),
+            trials: episodes.len(),
+            success: rate(|e| e.success),
+            spl: spl(episodes),
+            collision: rate(|e| e.collision),
+            timeout: rate(|e| e.timeout),
+            mean_path_length: mean(episodes.iter().map(|e| e.path_length as f64)),
+            mean_steps: mean(episodes.iter().map(|e| e.steps as f64)),
+            seed,
+        }
+    }
+
+    /// A readable table.
+    pub fn table(&self) -> String {
+        format!(
+            "agent {:<8} env {:<6} trials {}\n  success    {:.3}\n  SPL        {:.3}\n  collision  {:.3}\n  timeout    {:.3}\n  path [m]   {:.2}\n  steps      {:.1}",
+            self.agent, self.env, self.trials, self.success, self.spl, self.collision, self.timeout, self.mean_path_length, self.mean_steps
+        )
+    }
+}
+
+/// The first trial's world, trajectory and final grids, for a picture.
+#[derive(Debug, Clone)]
+pub struct RecordedEpisode {
+    pub world: World,
+    /// Robot positions after reset and after every step, world frame.
+    pub trajectory: Vec<Vec2>,
+    pub info: EpisodeInfo,
+    /// Final observation of the episode (one row).
+    pub final_obs: Observations,
+}
+
+/// Runs `policy` on `env` until `trials` episodes have ended and returns them in trial
+/// order, with env 0's first episode recorded. Env `i` plays trials `i, i + N, i + 2N, …`,
+/// so short episodes do not crowd out long ones; `on_episode` is called once per counted
+/// episode (progress bars).
+pub fn run_trials(
+    env: &mut VecEnv,
+    policy: &mut dyn Policy,
+    trials: usize,
+    seed: u64,
+    mut on_episode: impl FnMut(),
+) -> Result<(Vec<EpisodeInfo>, RecordedEpisode)> {
+    let n = env.len();
+    let mut episodes: Vec<Option<EpisodeInfo>> = vec![None; trials];
+    let mut played = vec![0usize; n];
+    let mut remaining = trials;
+    env.reset(seed)?;
+    let mut world = Some(env.worlds()[0].clone());
+    let mut trajectory = vec![env.states()[0].position()];
+    let mut recorded = None;
+    let mut actions = vec![Action::default(); n];
+    while remaining > 0 || recorded.is_none() {
+        policy.act(env.obs(), &mut actions);
+        let out = env.step(&actions)?;
+        if let Some(w) = world.take_if(|_| out.info[0].is_some()) {
+            let k = out.final_obs.env.iter().position(|&i| i == 0).expect("a finished env has a final observation");
+            trajectory.push(out.final_obs.states[k].position());
+            recorded = Some(RecordedEpisode {
+                world: w,
+                trajectory: std::mem::take(&mut trajectory),
+                info: out.info[0].expect("checked above"),
+                final_obs: out.final_obs.obs.row(k),
+            });
+        } else if world.is_some() {
+            trajectory.push(out.states[0].position());
+        }
+        for (i, info) in out.info.iter().enumerate() {
+            if let Some(info) = info {
+                let trial = played[i] * n + i;
+                played[i] += 1;
+                if trial < trials {
+                    episodes[trial] = Some(*info);
+                    remaining -= 1;
+                    on_episode();
+                }
+            }
+        }
+    }
+    let episodes = episodes.into_iter().map(|e| e.expect("every trial ran")).collect();
+    Ok((episodes, recorded.expect("loop runs until env 0 finished")))
+}

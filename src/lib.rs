@@ -1,0 +1,15 @@
+//! hrlnav: sensor-based navigation with hierarchical reinforcement learning.
+//!
+//! A batched 2D lidar simulator ([`sim::VecEnv`]) over procedural worlds ([`world`]),
+//! evaluation metrics ([`eval`]), agents ([`agent`]), PNG pictures ([`render`]) and the
+//! benchmark behind `hrlnav bench` ([`bench`]).
+
+pub mod agent;
+pub mod bench;
+pub mod cli;
+pub mod config;
+pub mod eval;
+pub mod fsutil;
+pub mod render;
+pub mod sim;
+pub mod world;

@@ -1,0 +1,8 @@
+//! The batched simulator: [`VecEnv`] steps N envs at once and returns `[N, …]` buffers.
+
+pub mod robot;
+pub mod sensor;
+pub mod vecenv;
+
+pub use robot::{Action, RobotState};
+pub use vecenv::{EpisodeInfo, StepOutput, StepTiming, VecEnv};

@@ -1,0 +1,298 @@
+//! The sensor: a 2D lidar and the robot-centric occupancy grids built from its scan.
+//!
+//! [`SensorBackend`] is what the simulator calls; [`cpu::CpuSensor`] is the reference
+//! implementation. The scan and grid formulation below (beam angles, the cell → beam table,
+//! [`cell_state`]) is the single definition every backend follows.
+//!
+//! Layouts, all row-major `f32`/`u32` and shaped `[N, …]` for N envs:
+//! - `ranges [N, B]`: metres, in `[range_min, range_max]`; `range_max` when nothing is hit.
+//! - `hits [N, B]`: [`HitClass`] as `u32`.
+//! - `far [N, 2, H, W]`, `near [N, 2, H, W]`: channel 0 occupancy ([`FREE`], [`UNKNOWN`],
+//!   [`OCCUPIED`]), channel 1 target (1 where an occupied cell is the pole). Robot frame:
+//!   heading = +x = towards column W-1; row 0 is the +y (left) edge, so the grid reads as
+//!   a map seen from above with the robot facing right, at the centre.
+
+pub mod cpu;
+
+use std::time::Duration;
+
+use anyhow::{Result, bail};
+use glam::Vec2;
+
+use crate::config::{Config, GridConfig, LidarConfig};
+use crate::sim::robot::RobotState;
+use crate::world::World;
+
+/// What a beam hit: the pole is recognisable from the sensor alone (like lidar intensity).
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HitClass {
+    None = 0,
+    Wall = 1,
+    Target = 2,
+}
+
+pub const FREE: f32 = 0.0;
+pub const UNKNOWN: f32 = 0.5;
+pub const OCCUPIED: f32 = 1.0;
+/// Channels per grid: occupancy and target.
+pub const GRID_CHANNELS: usize = 2;
+
+/// A lidar configured like a ROS `LaserScan`: beam `k` points at
+/// `angle_min + k * angle_increment` in the robot frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LidarSpec {
+    pub angle_min: f32,
+    pub angle_increment: f32,
+    pub beams: u32,
+    pub range_min: f32,
+    pub range_max: f32,
+    /// The beams cover the full circle, so beam angles wrap around.
+    pub full_circle: bool,
+}
+
+impl LidarSpec {
+    /// From `[lidar]`. A span of 2π gets `beams` evenly spaced beams without a duplicate at
+    /// the end; a shorter span includes both ends (ROS). `angle_increment`, when given,
+    /// overrides `beams`.
+    pub fn from_config(c: &LidarConfig) -> Result<Self> {
+        let span = c.angle_max - c.angle_min;
+        if !(span > 0.0 && span <= std::f32::consts::TAU + 1e-5) {
+            bail!("fields `lidar.angle_min`/`angle_max` must span (0, 2π] (got {span})");
+        }
+        if !(c.range_min >= 0.0 && c.range_min < c.range_max) {
+            bail!("fields `lidar.range_min`/`range_max` must satisfy 0 <= min < max");
+        }
+        let full_circle = span >= std::f32::consts::TAU - 1e-5;
+        let (beams, angle_increment) = match (c.angle_increment, c.beams) {
+            (Some(inc), _) => {
+                if !(inc > 0.0) {
+                    bail!("field `lidar.angle_increment` must be > 0 (got {inc})");
+                }
+                let n = if full_circle { (span / inc).round() as u32 } else { (span / inc + 1e-4).floor() as u32 + 1 };
+                (n, inc)
+            }
+            (None, Some(n)) => {
+                if n < 2 {
+                    bail!("field `lidar.beams` must be >= 2 (got {n})");
+                }
+                (n, if full_circle { span / n as f32 } else { span / (n - 1) as f32 })
+            }
+            (None, None) => bail!("field `lidar.beams` or `lidar.angle_increment` must be given"),
+        };
+        if beams == 0 || beams > 16384 {
+            bail!("field `lidar.beams` must be in 1..=16384 (got {beams})");
+        }
+        Ok(Self { angle_min: c.angle_min, angle_increment, beams, range_min: c.range_min, range_max: c.range_max, full_circle })
+    }
+
+    pub fn beam_angle(&self, k: u32) -> f32 {
+        self.angle_min + k as f32 * self.angle_increment
+    }
+
+    /// The beam nearest to robot-frame angle `phi`, if `phi` lies within the scan.
+    pub fn beam_of_angle(&self, phi: f32) -> Option<u32> {
+        let tau = std::f32::consts::TAU;
+        let rel = (phi - self.angle_min).rem_euclid(tau);
+        let k = (rel / self.angle_increment).round() as i64;
+        if self.full_circle {
+            Some(k.rem_euclid(self.beams as i64) as u32)
+        } else if k < self.beams as i64 {
+            Some(k as u32)
+        } else {
+            // Just below angle_min: the first beam is still the nearest within half a step.
+            (((rel - tau) / self.angle_increment).round() == 0.0).then_some(0)
+        }
+    }
+}
+
+/// An occupancy grid's geometry: `size × size` cells over `[-extent, extent]²`, robot frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridSpec {
+    pub size: u32,
+    pub extent: f32,
+}
+
+impl GridSpec {
+    pub fn from_config(c: &GridConfig) -> Self {
+        Self { size: c.size, extent: c.extent }
+    }
+
+    pub fn cell_size(&self) -> f32 {
+        2.0 * self.extent / self.size as f32
+    }
+
+    pub fn cells(&self) -> usize {
+        (self.size * self.size) as usize
+    }
+
+    /// Floats per env: `[2, size, size]`.
+    pub fn floats_per_env(&self) -> usize {
+        GRID_CHANNELS * self.cells()
+    }
+
+    /// Robot-frame centre of the cell at `row`, `col`.
+    pub fn cell_center(&self, row: u32, col: u32) -> Vec2 {
+        let c = self.cell_size();
+        Vec2::new(-self.extent + (col as f32 + 0.5) * c, self.extent - (row as f32 + 0.5) * c)
+    }
+}
+
+/// Marks a cell whose direction lies outside the scan.
+pub const NO_BEAM: u32 = u32::MAX;
+
+/// The precomputed cell → polar → beam mapping of one grid, shared by all envs because
+/// the grid lives in the robot frame.
+#[derive(Debug, Clone)]
+pub struct GridTable {
+    /// Per cell (row-major): nearest beam (or [`NO_BEAM`]) and distance from the robot, m.
+    pub cells: Vec<(u32, f32)>,
+    /// Half a cell's side, m: the tolerance within which a hit makes a cell occupied.
+    pub half_cell: f32,
+}
+
+impl GridTable {
+    pub fn new(grid: &GridSpec, lidar: &LidarSpec) -> Self {
+        let mut cells = Vec::with_capacity(grid.cells());
+        for row in 0..grid.size {
+            for col in 0..grid.size {
+                let c = grid.cell_center(row, col);
+                let beam = lidar.beam_of_angle(c.y.atan2(c.x)).unwrap_or(NO_BEAM);
+                cells.push((beam, c.length()));
+            }
+        }
+        Self { cells, half_cell: grid.cell_size() / 2.0 }
+    }
+}
+
+/// The state of a cell at distance `r` whose nearest beam returned `range` and `class`:
+/// `(occupancy, target)`. Free in front of the return, occupied within half a cell of a
+/// hit, unknown behind it, beyond `range_max` and outside the scan.
+#[inline]
+pub fn cell_state(r: f32, half_cell: f32, range: f32, class: u32) -> (f32, f32) {
+    if r < range - half_cell {
+        (FREE, 0.0)
+    } else if class != HitClass::None as u32 && r <= range + half_cell {
+        (OCCUPIED, if class == HitClass::Target as u32 { 1.0 } else { 0.0 })
+    } else {
+        (UNKNOWN, 0.0)
+    }
+}
+
+/// Lidar and grid geometry of one simulator.
+#[derive(Debug, Clone)]
+pub struct SensorSpec {
+    pub lidar: LidarSpec,
+    pub far: GridSpec,
+    pub near: GridSpec,
+}
+
+impl SensorSpec {
+    pub fn from_config(cfg: &Config) -> Result<Self> {
+        Ok(Self {
+            lidar: LidarSpec::from_config(&cfg.lidar)?,
+            far: GridSpec::from_config(&cfg.grids.far),
+            near: GridSpec::from_config(&cfg.grids.near),
+        })
+    }
+}
+
+/// Observations of N envs, flat and shaped `[N, …]` (layouts in the module docs).
+#[derive(Debug, Clone, Default)]
+pub struct Observations {
+    pub n: usize,
+    pub beams: usize,
+    pub far_floats: usize,
+    pub near_floats: usize,
+    pub ranges: Vec<f32>,
+    pub hits: Vec<u32>,
+    pub far: Vec<f32>,
+    pub near: Vec<f32>,
+    /// `[N, 2]`: the applied `(v, ω)`.
+    pub velocity: Vec<f32>,
+    /// `[N, 3]`: pose change over the last step in the previous robot frame (dx, dy, dθ).
+    pub odometry: Vec<f32>,
+}
+
+impl Observations {
+    pub fn new(n: usize, spec: &SensorSpec) -> Self {
+        let mut o = Self {
+            n: 0,
+            beams: spec.lidar.beams as usize,
+            far_floats: spec.far.floats_per_env(),
+            near_floats: spec.near.floats_per_env(),
+            ..Default::default()
+        };
+        o.resize(n);
+        o
+    }
+
+    pub fn resize(&mut self, n: usize) {
+        self.n = n;
+        self.ranges.resize(n * self.beams, 0.0);
+        self.hits.resize(n * self.beams, 0);
+        self.far.resize(n * self.far_floats, 0.0);
+        self.near.resize(n * self.near_floats, 0.0);
+        self.velocity.resize(n * 2, 0.0);
+        self.odometry.resize(n * 3, 0.0);
+    }
+
+    /// A copy of row `k` alone.
+    pub fn row(&self, k: usize) -> Observations {
+        let mut o = Observations { beams: self.beams, far_floats: self.far_floats, near_floats: self.near_floats, ..Default::default() };
+        o.resize(1);
+        o.copy_row(0, self, k);
+        o
+    }
+
+    /// Copies row `src_row` of `src` into row `dst_row` of `self`.
+    pub fn copy_row(&mut self, dst_row: usize, src: &Observations, src_row: usize) {
+        fn row<T: Copy>(dst: &mut [T], src: &[T], width: usize, d: usize, s: usize) {
+            dst[d * width..(d + 1) * width].copy_from_slice(&src[s * width..(s + 1) * width]);
+        }
+        row(&mut self.ranges, &src.ranges, self.beams, dst_row, src_row);
+        row(&mut self.hits, &src.hits, self.beams, dst_row, src_row);
+        row(&mut self.far, &src.far, self.far_floats, dst_row, src_row);
+        row(&mut self.near, &src.near, self.near_floats, dst_row, src_row);
+        row(&mut self.velocity, &src.velocity, 2, dst_row, src_row);
+        row(&mut self.odometry, &src.odometry, 3, dst_row, src_row);
+    }
+}
+
+/// Which envs an operation applies to.
+#[derive(Debug, Clone, Copy)]
+pub enum Rows<'a> {
+    All,
+    /// `mask[i]` selects env `i`.
+    Only(&'a [bool]),
+}
+
+impl Rows<'_> {
+    #[inline]
+    pub fn contains(&self, i: usize) -> bool {
+        match self {
+            Rows::All => true,
+            Rows::Only(mask) => mask[i],
+        }
+    }
+}
+
+/// Time spent by a backend in one `sense` call.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SensorTiming {
+    pub raycast: Duration,
+    pub grids: Duration,
+}
+
+/// A way to compute scans and grids for a batch of envs. Callers see only this trait, so
+/// a GPU implementation can replace the CPU one.
+pub trait SensorBackend: Send {
+    /// Human-readable backend name (e.g. `cpu (rayon, 2 threads)`).
+    fn name(&self) -> String;
+    fn spec(&self) -> &SensorSpec;
+    /// The worlds of the envs in `rows` were replaced (after a reset).
+    fn worlds_changed(&mut self, worlds: &[World], rows: Rows) -> Result<()>;
+    /// Scans and grids of the robots in `rows`, written into those rows of `obs`
+    /// (`ranges`, `hits`, `far`, `near`).
+    fn sense(&mut self, worlds: &[World], states: &[RobotState], rows: Rows, obs: &mut Observations) -> Result<SensorTiming>;
+}

@@ -1,0 +1,307 @@
+//! [`VecEnv`]: N navigation envs in struct-of-arrays form, stepped together.
+//!
+//! Autoreset happens within `step`: an env that terminates (target or collision) or is
+//! truncated (step limit) reports its final observation in [`StepOutput::final_obs`] and its
+//! [`EpisodeInfo`], and its row of `obs` already shows the first observation of a new
+//! episode in a new world. Env `i` draws all its worlds from one RNG seeded `seed + i`, so a
+//! run is reproducible bit for bit whatever the number of rayon threads.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+
+use super::robot::{self, Action, RobotParams, RobotState};
+use super::sensor::{Observations, Rows, SensorBackend, SensorSpec};
+use crate::config::{Config, CurriculumConfig, RewardConfig, WorldKind};
+use crate::world::{World, WorldParams, geodesic};
+
+/// How an episode ended, for learners and metrics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeInfo {
+    /// The target was reached without collision within the step limit.
+    pub success: bool,
+    pub collision: bool,
+    /// Truncated by the step limit.
+    pub timeout: bool,
+    pub steps: u32,
+    pub return_env: f32,
+    /// Path driven, m.
+    pub path_length: f32,
+    /// Geodesic shortest path from start to the reach radius (SPL's `l_i`), m; computed
+    /// for successful episodes (SPL needs it only there) or when the curriculum did.
+    pub shortest_path: Option<f32>,
+}
+
+/// Final observations of the envs that finished in the last step (before autoreset).
+#[derive(Debug, Clone, Default)]
+pub struct FinalObservations {
+    /// `env[k]` is the env whose final observation is row `k` of `obs`.
+    pub env: Vec<usize>,
+    pub obs: Observations,
+    /// The robot's final state in each of those envs.
+    pub states: Vec<RobotState>,
+}
+
+/// Cumulative wall time per phase of `step`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepTiming {
+    pub kinematics: Duration,
+    pub raycast: Duration,
+    pub grids: Duration,
+    /// Shortest paths of finished episodes, new worlds, and their first observations.
+    pub reset: Duration,
+}
+
+/// What `step` returns; every slice has one entry per env.
+pub struct StepOutput<'a> {
+    pub obs: &'a Observations,
+    /// Robot states after the step (after autoreset for finished envs).
+    pub states: &'a [RobotState],
+    /// `r_env` of this step.
+    pub reward: &'a [f32],
+    pub terminated: &'a [bool],
+    pub truncated: &'a [bool],
+    /// `Some` for the envs whose episode ended in this step.
+    pub info: &'a [Option<EpisodeInfo>],
+    pub final_obs: &'a FinalObservations,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+struct EpisodeState {
+    steps: u32,
+    path_length: f32,
+    return_env: f32,
+}
+
+pub struct VecEnv {
+    world_params: WorldParams,
+    robot: RobotParams,
+    reward_cfg: RewardConfig,
+    max_steps: u32,
+    odom_noise: [f32; 2],
+    sensor: Box<dyn SensorBackend>,
+    worlds: Vec<World>,
+    rngs: Vec<Pcg64Mcg>,
+    states: Vec<RobotState>,
+    episodes: Vec<EpisodeState>,
+    obs: Observations,
+    final_obs: FinalObservations,
+    reward: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    info: Vec<Option<EpisodeInfo>>,
+    done: Vec<bool>,
+    timing: StepTiming,
+}
+
+impl VecEnv {
+    /// `n` envs of world family `kind`, sensed by `sensor`; call [`VecEnv::reset`] next.
+    pub fn new(cfg: &Config, kind: WorldKind, n: usize, sensor: Box<dyn SensorBackend>) -> Result<Self> {
+        anyhow::ensure!(n > 0, "a VecEnv needs at least one env");
+        let spec = sensor.spec().clone();
+        Ok(Self {
+            world_params: WorldParams::from_config(cfg, kind),
+            robot: RobotParams::from_config(cfg),
+            reward_cfg: cfg.reward.clone(),
+            max_steps: cfg.episode.max_steps(kind),
+            odom_noise: [cfg.robot.odom_noise_xy, cfg.robot.odom_noise_theta],
+            sensor,
+            worlds: Vec::new(),
+            rngs: Vec::new(),
+            states: vec![RobotState::default(); n],
+            episodes: vec![EpisodeState::default(); n],
+            obs: Observations::new(n, &spec),
+            final_obs: FinalObservations { env: Vec::new(), obs: Observations::new(0, &spec), states: Vec::new() },
+            reward: vec![0.0; n],
+            terminated: vec![false; n],
+            truncated: vec![false; n],
+            info: vec![None; n],
+            done: vec![false; n],
+            timing: StepTiming::default(),
+        })
+    }
+
+    /// A CPU-sensed VecEnv (the reference backend).
+    pub fn cpu(cfg: &Config, kind: WorldKind, n: usize) -> Result<Self> {
+        let sensor = super::sensor::cpu::CpuSensor::new(SensorSpec::from_config(cfg)?);
+        Self::new(cfg, kind, n, Box::new(sensor))
+    }
+
+    pub fn len(&self) -> usize {
+        self.states.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.states.is_empty()
+    }
+
+    pub fn spec(&self) -> &SensorSpec {
+        self.sensor.spec()
+    }
+
+    pub fn backend_name(&self) -> String {
+        self.sensor.name()
+    }
+
+    pub fn robot(&self) -> &RobotParams {
+        &self.robot
+    }
+
+    pub fn worlds(&self) -> &[World] {
+        &self.worlds
+    }
+
+    pub fn states(&self) -> &[RobotState] {
+        &self.states
+    }
+
+    pub fn obs(&self) -> &Observations {
+        &self.obs
+    }
+
+    /// Bounds the geodesic start–target distance of episodes drawn from now on.
+    pub fn set_curriculum(&mut self, c: CurriculumConfig) {
+        self.world_params.curriculum = c;
+    }
+
+    /// Time spent per phase since the last call.
+    pub fn take_timing(&mut self) -> StepTiming {
+        std::mem::take(&mut self.timing)
+    }
+
+    /// New episodes in all envs; env `i` is seeded `seed + i`.
+    pub fn reset(&mut self, seed: u64) -> Result<&Observations> {
+        let n = self.len();
+        self.rngs = (0..n as u64).map(|i| Pcg64Mcg::seed_from_u64(seed.wrapping_add(i))).collect();
+        let params = &self.world_params;
+        self.worlds = self.rngs.par_iter_mut().map(|rng| World::generate(params, rng)).collect();
+        for (s, w) in self.states.iter_mut().zip(&self.worlds) {
+            *s = RobotState::at(w.start);
+        }
+        self.episodes.fill(EpisodeState::default());
+        self.obs.velocity.fill(0.0);
+        self.obs.odometry.fill(0.0);
+        self.sensor.worlds_changed(&self.worlds, Rows::All)?;
+        let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
+        self.timing.raycast += t.raycast;
+        self.timing.grids += t.grids;
+        Ok(&self.obs)
+    }
+
+    /// Applies one action per env (`actions.len() == len()`), then autoresets finished envs.
+    pub fn step(&mut self, actions: &[Action]) -> Result<StepOutput<'_>> {
+        anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
+        anyhow::ensure!(!self.worlds.is_empty(), "step called before reset");
+        let t0 = Instant::now();
+        let (robot, rew, max_steps, noise) = (&self.robot, &self.reward_cfg, self.max_steps, self.odom_noise);
+        (
+            self.states.par_iter_mut(),
+            self.episodes.par_iter_mut(),
+            self.worlds.par_iter(),
+            self.rngs.par_iter_mut(),
+            actions.par_iter(),
+            self.reward.par_iter_mut(),
+            self.terminated.par_iter_mut(),
+            self.truncated.par_iter_mut(),
+            self.info.par_iter_mut(),
+            self.obs.velocity.par_chunks_mut(2),
+            self.obs.odometry.par_chunks_mut(3),
+        )
+            .into_par_iter()
+            .for_each(|(state, ep, world, rng, &action, reward, term, trunc, info, vel, odom)| {
+                let before = *state;
+                let ev = robot::step(state, action, world, robot);
+                ep.steps += 1;
+                ep.path_length += ev.distance;
+                *reward = if ev.reached {
+                    rew.reach
+                } else if ev.collided {
+                    rew.collision
+                } else {
+                    0.0
+                };
+                ep.return_env += *reward;
+                *term = ev.reached || ev.collided;
+                *trunc = !*term && ep.steps >= max_steps;
+                *info = (*term || *trunc).then_some(EpisodeInfo {
+                    success: ev.reached,
+                    collision: ev.collided,
+                    timeout: *trunc,
+                    steps: ep.steps,
+                    return_env: ep.return_env,
+                    path_length: ep.path_length,
+                    shortest_path: world.geodesic,
+                });
+                let mut o = robot::odometry(&before, state);
+                if noise[0] > 0.0 || noise[1] > 0.0 {
+                    let n_xy = Normal::new(0.0, noise[0]).expect("validated std");
+                    let n_th = Normal::new(0.0, noise[1]).expect("validated std");
+                    o[0] += n_xy.sample(rng);
+                    o[1] += n_xy.sample(rng);
+                    o[2] += n_th.sample(rng);
+                }
+                vel.copy_from_slice(&[state.v, state.omega]);
+                odom.copy_from_slice(&o);
+            });
+        let t1 = Instant::now();
+        self.timing.kinematics += t1 - t0;
+
+        let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
+        self.timing.raycast += t.raycast;
+        self.timing.grids += t.grids;
+
+        let t2 = Instant::now();
+        for (d, i) in self.done.iter_mut().zip(&self.info) {
+            *d = i.is_some();
+        }
+        self.final_obs.env.clear();
+        self.final_obs.env.extend((0..self.len()).filter(|&i| self.done[i]));
+        self.final_obs.obs.resize(self.final_obs.env.len());
+        self.final_obs.states.clear();
+        for (k, &i) in self.final_obs.env.iter().enumerate() {
+            self.final_obs.obs.copy_row(k, &self.obs, i);
+            self.final_obs.states.push(self.states[i]);
+        }
+        if !self.final_obs.env.is_empty() {
+            let params = &self.world_params;
+            (
+                self.worlds.par_iter_mut(),
+                self.rngs.par_iter_mut(),
+                self.states.par_iter_mut(),
+                self.episodes.par_iter_mut(),
+                self.info.par_iter_mut(),
+                self.obs.velocity.par_chunks_mut(2),
+                self.obs.odometry.par_chunks_mut(3),
+            )
+                .into_par_iter()
+                .filter(|(_, _, _, _, info, _, _)| info.is_some())
+                .for_each(|(world, rng, state, ep, info, vel, odom)| {
+                    let info = info.as_mut().expect("filtered");
+                    if info.success && info.shortest_path.is_none() {
+                        info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
+                    }
+                    *world = World::generate(params, rng);
+                    *state = RobotState::at(world.start);
+                    *ep = EpisodeState::default();
+                    vel.fill(0.0);
+                    odom.fill(0.0);
+                });
+            self.sensor.worlds_changed(&self.worlds, Rows::Only(&self.done))?;
+            self.sensor.sense(&self.worlds, &self.states, Rows::Only(&self.done), &mut self.obs)?;
+        }
+        self.timing.reset += t2.elapsed();
+        Ok(StepOutput {
+            obs: &self.obs,
+            states: &self.states,
+            reward: &self.reward,
+            terminated: &self.terminated,
+            truncated: &self.truncated,
+            info: &self.info,
+            final_obs: &self.final_obs,
+        })
+    }
+}
