@@ -2,6 +2,7 @@
 //! lidar (DDA traversal, Amanatides & Woo 1987), the collision check and world generation.
 //! Stored as CSR (`cell_start`, `items`) so the same arrays can be uploaded to a GPU.
 
+use bytemuck::Zeroable;
 use glam::Vec2;
 
 use super::geometry::{Rect, Segment, point_segment_distance_sq, ray_segment};
@@ -17,7 +18,8 @@ pub struct AccelGrid {
     /// `items[cell_start[c]..cell_start[c + 1]]` are the segments overlapping cell
     /// `c = iy * nx + ix`; length `nx * ny + 1`.
     pub cell_start: Vec<u32>,
-    pub items: Vec<u32>,
+    /// Copies of the segments, cell by cell: traversal reads them without indirection.
+    pub items: Vec<Segment>,
 }
 
 /// Segments touching a cell boundary are registered on both sides of it.
@@ -43,12 +45,12 @@ impl AccelGrid {
             counts[i] += counts[i - 1];
         }
         let mut fill = counts.clone();
-        let mut items = vec![0u32; *counts.last().unwrap() as usize];
+        let mut items = vec![Segment::zeroed(); *counts.last().unwrap() as usize];
         for (s, &(x0, y0, x1, y1)) in ranges.iter().enumerate() {
             for iy in y0..=y1 {
                 for ix in x0..=x1 {
                     let c = (iy * nx + ix) as usize;
-                    items[fill[c] as usize] = s as u32;
+                    items[fill[c] as usize] = segments[s];
                     fill[c] += 1;
                 }
             }
@@ -72,20 +74,24 @@ impl AccelGrid {
     }
 
     #[inline]
-    fn items_of(&self, ix: u32, iy: u32) -> &[u32] {
+    fn items_of(&self, ix: u32, iy: u32) -> &[Segment] {
         let c = (iy * self.nx + ix) as usize;
         &self.items[self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
     }
 
-    /// Closest wall hit along the unit direction `dir` from `origin` within `t_max`:
-    /// `(t, segment index)`. Exact: every segment of every traversed cell is intersected
+    /// Distance to the closest wall hit along the unit direction `dir` from `origin`, if
+    /// closer than `t_max`. Exact: every segment of every traversed cell is intersected
     /// analytically; traversal stops once a hit lies within the current cell.
-    pub fn raycast(&self, segments: &[Segment], origin: Vec2, dir: Vec2, t_max: f32) -> Option<(f32, u32)> {
+    pub fn raycast(&self, origin: Vec2, dir: Vec2, t_max: f32) -> Option<f32> {
         let local = (origin - self.origin) / self.cell;
-        let mut ix = local.x.floor() as i32;
-        let mut iy = local.y.floor() as i32;
-        if ix < 0 || iy < 0 || ix >= self.nx as i32 || iy >= self.ny as i32 {
+        if local.x < 0.0 || local.y < 0.0 {
             // Every sensing origin lies inside the walls, hence inside the grid.
+            return None;
+        }
+        // Non-negative, so truncation is floor (and avoids a libm call).
+        let mut ix = local.x as i32;
+        let mut iy = local.y as i32;
+        if ix >= self.nx as i32 || iy >= self.ny as i32 {
             return None;
         }
         let step_x = if dir.x > 0.0 { 1 } else { -1 };
@@ -103,14 +109,10 @@ impl AccelGrid {
         let dt_x = if dir.x == 0.0 { f32::INFINITY } else { self.cell / dir.x.abs() };
         let dt_y = if dir.y == 0.0 { f32::INFINITY } else { self.cell / dir.y.abs() };
         let mut best_t = t_max;
-        let mut best = None;
         loop {
-            for &s in self.items_of(ix as u32, iy as u32) {
-                if let Some(t) = ray_segment(origin, dir, &segments[s as usize]) {
-                    if t < best_t {
-                        best_t = t;
-                        best = Some(s);
-                    }
+            for s in self.items_of(ix as u32, iy as u32) {
+                if let Some(t) = ray_segment(origin, dir, s) {
+                    best_t = best_t.min(t);
                 }
             }
             let t_exit = t_next_x.min(t_next_y);
@@ -131,11 +133,11 @@ impl AccelGrid {
                 }
             }
         }
-        best.map(|s| (best_t, s))
+        (best_t < t_max).then_some(best_t)
     }
 
     /// Distance from `p` to the nearest segment, or `r_max` if none is closer.
-    pub fn distance_within(&self, segments: &[Segment], p: Vec2, r_max: f32) -> f32 {
+    pub fn distance_within(&self, p: Vec2, r_max: f32) -> f32 {
         let lo = ((p - r_max - self.origin) / self.cell).floor();
         let hi = ((p + r_max - self.origin) / self.cell).floor();
         let x0 = (lo.x as i32).max(0);
@@ -145,8 +147,8 @@ impl AccelGrid {
         let mut best = r_max * r_max;
         for iy in y0..=y1 {
             for ix in x0..=x1 {
-                for &s in self.items_of(ix as u32, iy as u32) {
-                    best = best.min(point_segment_distance_sq(p, &segments[s as usize]));
+                for s in self.items_of(ix as u32, iy as u32) {
+                    best = best.min(point_segment_distance_sq(p, s));
                 }
             }
         }

@@ -44,7 +44,7 @@ impl Rect {
         d.length()
     }
 
-    /// The four sides, counter-clockwise from the bottom edge.
+    /// The four sides, counter-clockwise from the bottom edge (solid on their left).
     pub fn sides(&self) -> [Segment; 4] {
         let (lo, hi) = (self.min, self.max);
         let c = [lo, Vec2::new(hi.x, lo.y), hi, Vec2::new(lo.x, hi.y)];
@@ -69,20 +69,22 @@ pub fn point_segment_distance_sq(p: Vec2, s: &Segment) -> f32 {
     (s.a + e * t - p).length_squared()
 }
 
-/// Distance `t >= 0` along the unit direction `dir` from `origin` to `s`, if the ray hits it.
-/// A ray parallel to the segment never hits it: it grazes the wall, whose other sides
-/// stop the ray instead.
+/// Distance `t >= 0` along the unit direction `dir` from `origin` to `s`, if the ray hits
+/// the segment's front: walls are wound counter-clockwise (solid on the left of `a → b`), so
+/// a ray from free space meets a wall's front sides first and its back sides, which this
+/// skips, only behind them. A ray parallel to the segment grazes it and never hits.
 #[inline]
 pub fn ray_segment(origin: Vec2, dir: Vec2, s: &Segment) -> Option<f32> {
     let e = s.b - s.a;
     let denom = dir.perp_dot(e);
-    if denom == 0.0 {
+    if denom >= 0.0 {
         return None;
     }
     let ao = s.a - origin;
-    let t = ao.perp_dot(e) / denom;
-    let u = ao.perp_dot(dir) / denom;
-    (t >= 0.0 && (0.0..=1.0).contains(&u)).then_some(t)
+    // t = tn / denom >= 0 and u = un / denom in [0, 1], decided before dividing.
+    let tn = ao.perp_dot(e);
+    let un = ao.perp_dot(dir);
+    (tn <= 0.0 && un <= 0.0 && un >= denom).then(|| tn / denom)
 }
 
 /// Distance `t >= 0` along the unit direction `dir` from `origin` to the circle's boundary.

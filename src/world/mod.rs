@@ -169,7 +169,7 @@ impl World {
     /// Distance from `p` to the nearest wall surface, capped at `r_max`.
     #[inline]
     pub fn wall_distance_within(&self, p: Vec2, r_max: f32) -> f32 {
-        self.accel.distance_within(&self.segments, p, r_max)
+        self.accel.distance_within(p, r_max)
     }
 }
 

@@ -40,8 +40,8 @@ impl CpuSensor {
             let dir = heading.rotate(*dir_local);
             let t_pole = ray_circle(origin, dir, world.target, world.target_radius).unwrap_or(f32::INFINITY);
             let t_max = range_max.min(t_pole);
-            let (t, class) = match world.accel.raycast(&world.segments, origin, dir, t_max) {
-                Some((t, _)) => (t, HitClass::Wall),
+            let (t, class) = match world.accel.raycast(origin, dir, t_max) {
+                Some(t) => (t, HitClass::Wall),
                 None if t_pole <= range_max => (t_pole, HitClass::Target),
                 None => (range_max, HitClass::None),
             };
