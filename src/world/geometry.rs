@@ -89,19 +89,25 @@ pub fn ray_segment(origin: Vec2, dir: Vec2, s: &Segment) -> Option<f32> {
 
 /// Distance `t >= 0` along the unit direction `dir` from `origin` to the circle's boundary.
 /// An origin inside the circle reports 0.
+/// Computed in f64: near the tangent the hit distance is ill-conditioned, and f32 would
+/// turn the 1e-7 relative error of a 7 m offset into 3e-4 m of range.
 #[inline]
 pub fn ray_circle(origin: Vec2, dir: Vec2, center: Vec2, radius: f32) -> Option<f32> {
-    let oc = origin - center;
-    let b = oc.dot(dir);
-    let c = oc.length_squared() - radius * radius;
-    if c <= 0.0 {
+    let oc = origin.as_dvec2() - center.as_dvec2();
+    // An f32 unit vector is off unit length by ~1e-7, enough to matter at the tangent.
+    let dir = dir.as_dvec2().normalize();
+    let r = radius as f64;
+    if oc.length_squared() <= r * r {
         return Some(0.0);
     }
-    let disc = b * b - c;
-    if disc < 0.0 || b > 0.0 {
+    let b = oc.dot(dir);
+    if b > 0.0 {
         return None;
     }
-    Some(-b - disc.sqrt())
+    // r² minus the squared distance from the centre to the ray's line.
+    let d = oc.perp_dot(dir).abs();
+    let disc = (r - d) * (r + d);
+    (disc >= 0.0).then(|| (-b - disc.sqrt()) as f32)
 }
 
 /// A pose in the world frame: position (m) and heading (rad, counter-clockwise from +x).

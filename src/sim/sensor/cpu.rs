@@ -31,13 +31,19 @@ impl CpuSensor {
         Self { spec, beam_dirs, far_table, near_table }
     }
 
+    /// World-frame unit direction of beam `k` for a robot heading `theta`: the ray every
+    /// backend casts (range accuracy is stated for this direction).
+    #[inline]
+    pub fn beam_direction(&self, theta: f32, k: usize) -> Vec2 {
+        Vec2::from_angle(theta).rotate(self.beam_dirs[k])
+    }
+
     /// One scan from `state` in `world` into `ranges` and `hits` (`B` entries each).
     pub fn scan(&self, world: &World, state: &RobotState, ranges: &mut [f32], hits: &mut [u32]) {
         let origin = state.position();
-        let heading = Vec2::from_angle(state.theta);
         let (range_min, range_max) = (self.spec.lidar.range_min, self.spec.lidar.range_max);
-        for ((dir_local, range), hit) in self.beam_dirs.iter().zip(ranges.iter_mut()).zip(hits.iter_mut()) {
-            let dir = heading.rotate(*dir_local);
+        for (k, (range, hit)) in ranges.iter_mut().zip(hits.iter_mut()).enumerate() {
+            let dir = self.beam_direction(state.theta, k);
             let t_pole = ray_circle(origin, dir, world.target, world.target_radius).unwrap_or(f32::INFINITY);
             let t_max = range_max.min(t_pole);
             let (t, class) = match world.accel.raycast(origin, dir, t_max) {

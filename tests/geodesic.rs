@@ -1,0 +1,72 @@
+//! Geodesic shortest paths: 8-connected Dijkstra on a 5 cm raster with walls inflated by the
+//! robot's radius matches hand-computed distances.
+
+use glam::Vec2;
+use hrlnav::config::WorldKind;
+use hrlnav::world::accel::AccelGrid;
+use hrlnav::world::geodesic::{self, CELL};
+use hrlnav::world::geometry::{Pose, Rect, Segment};
+use hrlnav::world::World;
+
+/// A closed box room of inner size `w × h` with extra interior walls, start and target.
+fn box_world(w: f32, h: f32, extra: &[Rect], start: Vec2, target: Vec2) -> World {
+    let t = 0.1;
+    let mut walls = vec![
+        Rect::new(Vec2::new(-t, -t), Vec2::new(w + t, 0.0)),
+        Rect::new(Vec2::new(-t, h), Vec2::new(w + t, h + t)),
+        Rect::new(Vec2::new(-t, 0.0), Vec2::new(0.0, h)),
+        Rect::new(Vec2::new(w, 0.0), Vec2::new(w + t, h)),
+    ];
+    walls.extend_from_slice(extra);
+    let segments: Vec<Segment> = walls.iter().flat_map(|r| r.sides()).collect();
+    let bounds = Rect::new(Vec2::new(-t, -t), Vec2::new(w + t, h + t));
+    World {
+        kind: WorldKind::Rooms,
+        accel: AccelGrid::build(&segments, bounds, 0.75),
+        walls,
+        segments,
+        bounds,
+        free: vec![Rect::new(Vec2::ZERO, Vec2::new(w, h))],
+        target,
+        target_radius: 0.1,
+        start: Pose { position: start, theta: 0.0 },
+        geodesic: None,
+    }
+}
+
+#[test]
+fn open_room_gives_the_straight_line_to_the_reach_radius() {
+    let w = box_world(6.0, 3.0, &[], Vec2::new(1.0, 1.5), Vec2::new(5.0, 1.5));
+    let l = geodesic::shortest_path(&w, 0.2, 0.5).unwrap();
+    assert!((l - 3.5).abs() < 2.0 * CELL, "l = {l}");
+    // Diagonal: 8-connected paths overestimate Euclidean distance by at most 8.2%.
+    let w = box_world(6.0, 6.0, &[], Vec2::new(1.0, 1.0), Vec2::new(5.0, 5.0));
+    let euclid = 4.0 * std::f32::consts::SQRT_2 - 0.5;
+    let l = geodesic::shortest_path(&w, 0.2, 0.5).unwrap();
+    assert!(l >= euclid - 2.0 * CELL && l <= euclid * 1.083 + 2.0 * CELL, "l = {l}, euclid {euclid}");
+}
+
+#[test]
+fn a_wall_forces_the_detour_around_its_inflated_end() {
+    // A wall from the bottom up to y = 2 between start and target: go over its end.
+    let wall = Rect::new(Vec2::new(2.95, 0.0), Vec2::new(3.05, 2.0));
+    let (s, t) = (Vec2::new(1.5, 0.5), Vec2::new(4.5, 0.5));
+    let w = box_world(6.0, 3.0, &[wall], s, t);
+    let corner = Vec2::new(3.0, 2.0 + 0.2 + 0.05);
+    let lower = s.distance(corner) + corner.distance(t) - 0.5;
+    let l = geodesic::shortest_path(&w, 0.2, 0.5).unwrap();
+    assert!(l >= lower - 3.0 * CELL && l <= lower * 1.083 + 3.0 * CELL, "l = {l}, lower bound {lower}");
+}
+
+#[test]
+fn a_gap_narrower_than_the_robot_is_closed() {
+    // A full-height wall with a 0.35 m gap: the 0.4 m robot cannot pass.
+    let lower = Rect::new(Vec2::new(2.95, 0.0), Vec2::new(3.05, 1.3));
+    let upper = Rect::new(Vec2::new(2.95, 1.65), Vec2::new(3.05, 3.0));
+    let w = box_world(6.0, 3.0, &[lower, upper], Vec2::new(1.0, 1.5), Vec2::new(5.0, 1.5));
+    assert_eq!(geodesic::shortest_path(&w, 0.2, 0.5), None);
+    // A 0.6 m gap lets it through.
+    let upper = Rect::new(Vec2::new(2.95, 1.9), Vec2::new(3.05, 3.0));
+    let w = box_world(6.0, 3.0, &[lower, upper], Vec2::new(1.0, 1.5), Vec2::new(5.0, 1.5));
+    assert!(geodesic::shortest_path(&w, 0.2, 0.5).is_some());
+}
