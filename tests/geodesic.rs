@@ -1,38 +1,12 @@
 //! Geodesic shortest paths: 8-connected Dijkstra on a 5 cm raster with walls inflated by the
 //! robot's radius matches hand-computed distances.
 
-use glam::Vec2;
-use hrlnav::config::WorldKind;
-use hrlnav::world::accel::AccelGrid;
-use hrlnav::world::geodesic::{self, CELL};
-use hrlnav::world::geometry::{Pose, Rect, Segment};
-use hrlnav::world::World;
+mod common;
 
-/// A closed box room of inner size `w × h` with extra interior walls, start and target.
-fn box_world(w: f32, h: f32, extra: &[Rect], start: Vec2, target: Vec2) -> World {
-    let t = 0.1;
-    let mut walls = vec![
-        Rect::new(Vec2::new(-t, -t), Vec2::new(w + t, 0.0)),
-        Rect::new(Vec2::new(-t, h), Vec2::new(w + t, h + t)),
-        Rect::new(Vec2::new(-t, 0.0), Vec2::new(0.0, h)),
-        Rect::new(Vec2::new(w, 0.0), Vec2::new(w + t, h)),
-    ];
-    walls.extend_from_slice(extra);
-    let segments: Vec<Segment> = walls.iter().flat_map(|r| r.sides()).collect();
-    let bounds = Rect::new(Vec2::new(-t, -t), Vec2::new(w + t, h + t));
-    World {
-        kind: WorldKind::Rooms,
-        accel: AccelGrid::build(&segments, bounds, 0.75),
-        walls,
-        segments,
-        bounds,
-        free: vec![Rect::new(Vec2::ZERO, Vec2::new(w, h))],
-        target,
-        target_radius: 0.1,
-        start: Pose { position: start, theta: 0.0 },
-        geodesic: None,
-    }
-}
+use common::box_world;
+use glam::Vec2;
+use hrlnav::world::geodesic::{self, CELL};
+use hrlnav::world::geometry::Rect;
 
 #[test]
 fn open_room_gives_the_straight_line_to_the_reach_radius() {
