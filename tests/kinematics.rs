@@ -120,3 +120,18 @@ fn a_collision_stops_the_robot_at_its_last_free_substep() {
     assert!((0.0..=p.max_substep_length as f64).contains(&gap), "gap {gap}");
     assert_eq!((s.v, s.omega), (0.0, 0.0));
 }
+
+#[test]
+fn a_tiny_angular_velocity_still_moves_the_robot() {
+    // Regression: with ω = 1e-6 rad/s the arc formula v/ω · (sin θ1 − sin θ0) rounded to 0
+    // in f32 and the robot stood still while reporting v = 0.5.
+    let cfg = Config::default();
+    let p = RobotParams::from_config(&cfg);
+    let w = open_world();
+    for omega in [1.2e-6f32, -2.4e-6, 1e-4, 1e-3] {
+        let mut s = RobotState { x: 20.0, y: 20.0, theta: 1.0, v: 0.0, omega: 0.0 };
+        let ev = robot::step(&mut s, Action { v: 0.5, omega }, &w, &p);
+        assert!((ev.distance - 0.1).abs() < 1e-5, "omega {omega}: drove {}", ev.distance);
+        assert!((s.position() - Vec2::new(20.0, 20.0) - Vec2::from_angle(1.0) * 0.1).length() < 1e-4);
+    }
+}

@@ -125,12 +125,12 @@ pub fn step(state: &mut RobotState, cmd: Action, world: &World, p: &RobotParams)
     for _ in 0..substeps {
         let (x0, y0, th0) = (state.x, state.y, state.theta);
         let th1 = th0 + w * h;
-        let (dx, dy) = if w.abs() > 1e-6 {
-            let k = v / w;
-            (k * (th1.sin() - th0.sin()), -k * (th1.cos() - th0.cos()))
-        } else {
-            (v * h * th0.cos(), v * h * th0.sin())
-        };
+        // The arc's chord: length v·h·sinc(ωh/2) along the mean heading. This form stays
+        // exact as ω → 0, where v/ω · (sin θ1 − sin θ0) cancels to nothing in f32.
+        let half = 0.5 * w * h;
+        let sinc = if half.abs() < 1e-4 { 1.0 - half * half / 6.0 } else { half.sin() / half };
+        let chord = v * h * sinc;
+        let (dx, dy) = (chord * (th0 + half).cos(), chord * (th0 + half).sin());
         let next = Vec2::new(x0 + dx, y0 + dy);
         if collides(world, next, p.radius) {
             state.v = 0.0;

@@ -1,0 +1,120 @@
+//! CLI: each command runs on the embedded defaults and prints what it promises; bad input
+//! is a clear error naming the field and the file, and leaves nothing half-written.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn hrlnav(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(args).output().expect("binary runs")
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(out.status.success(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout.clone()).unwrap();
+    assert_eq!(text.lines().count(), 1, "one JSON line: {text}");
+    serde_json::from_str(&text).unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hrlnav-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn is_png(path: &std::path::Path) -> bool {
+    std::fs::read(path).is_ok_and(|b| b.starts_with(b"\x89PNG\r\n\x1a\n"))
+}
+
+#[test]
+fn bench_prints_rates_and_the_time_split() {
+    let v = json(&hrlnav(&["bench", "--env", "mazes", "--envs", "16", "--steps", "10", "--backend", "cpu", "--json"]));
+    assert!(v["backend"].as_str().unwrap().starts_with("cpu"));
+    assert_eq!((v["envs"].as_u64(), v["beams"].as_u64()), (Some(16), Some(360)));
+    for key in ["env_steps_per_sec", "rays_per_sec", "kinematics_s", "raycast_s", "grids_s", "wall_s"] {
+        assert!(v[key].as_f64().unwrap() > 0.0, "{key}: {v}");
+    }
+    let split: f64 = ["kinematics_s", "raycast_s", "grids_s", "reset_s"].iter().map(|k| v[k].as_f64().unwrap()).sum();
+    assert!(split <= v["wall_s"].as_f64().unwrap() * 1.01, "{v}");
+}
+
+#[test]
+fn eval_prints_the_metrics_and_draws_the_first_trial() {
+    let png = scratch("eval").join("first.png");
+    let v = json(&hrlnav(&["eval", "--env", "rooms", "--agent", "random", "--trials", "30", "--seed", "4", "--json", "--png", png.to_str().unwrap()]));
+    assert_eq!((v["agent"].as_str(), v["env"].as_str(), v["trials"].as_u64()), (Some("random"), Some("rooms"), Some(30)));
+    let (s, c, t) = (v["success"].as_f64().unwrap(), v["collision"].as_f64().unwrap(), v["timeout"].as_f64().unwrap());
+    assert!((s + c + t - 1.0).abs() < 1e-9, "every trial ends one way: {v}");
+    assert!(v["spl"].as_f64().unwrap() <= s);
+    assert!(is_png(&png));
+    // The same seed gives the same numbers.
+    let again = json(&hrlnav(&["eval", "--env", "rooms", "--trials", "30", "--seed", "4", "--json"]));
+    assert_eq!(v["spl"], again["spl"]);
+}
+
+#[test]
+fn eval_without_json_prints_a_table() {
+    let out = hrlnav(&["eval", "--env", "mazes", "--trials", "10"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for word in ["success", "SPL", "collision", "timeout"] {
+        assert!(text.contains(word), "{text}");
+    }
+}
+
+#[test]
+fn render_draws_map_and_grids() {
+    let dir = scratch("render");
+    let (plain, grids) = (dir.join("plain.png"), dir.join("grids.png"));
+    assert!(hrlnav(&["render", "--env", "mazes", "--seed", "2", "--out", plain.to_str().unwrap()]).status.success());
+    assert!(hrlnav(&["render", "--env", "rooms", "--seed", "2", "--grids", "--out", grids.to_str().unwrap()]).status.success());
+    assert!(is_png(&plain) && is_png(&grids));
+    let (a, b) = (image::open(&plain).unwrap(), image::open(&grids).unwrap());
+    assert!(a.width() > 400, "a 12 m maze at 40 px/m");
+    assert!(b.height() >= 2 * 256, "two grid panels");
+}
+
+#[test]
+fn an_unknown_config_field_names_the_field_and_the_file() {
+    let dir = scratch("badcfg");
+    let file = dir.join("typo.toml");
+    std::fs::write(&file, "[robot]\nradiuss = 0.3\n").unwrap();
+    let out = hrlnav(&["bench", "--config", file.to_str().unwrap(), "--envs", "2", "--steps", "1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("radiuss") && err.contains("typo.toml"), "{err}");
+}
+
+#[test]
+fn an_invalid_value_names_the_field_and_the_file() {
+    let dir = scratch("badval");
+    for (text, field) in [
+        ("[robot]\nradius = -0.2\n", "robot.radius"),
+        ("[lidar]\nrange_max = \"far\"\n", "lidar.range_max"),
+        ("[world]\nkind = \"forest\"\n", "world.kind"),
+        ("[grids.far]\nsize = 0\n", "grids.far.size"),
+    ] {
+        let file = dir.join("bad.toml");
+        std::fs::write(&file, text).unwrap();
+        let out = hrlnav(&["eval", "--config", file.to_str().unwrap(), "--trials", "1"]);
+        assert!(!out.status.success(), "{text}");
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(err.contains(field) && err.contains("bad.toml"), "{text} -> {err}");
+    }
+}
+
+#[test]
+fn a_missing_config_file_is_a_clear_error() {
+    let out = hrlnav(&["bench", "--config", "/nonexistent/hrlnav.toml"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("cannot read config file /nonexistent/hrlnav.toml"), "{err}");
+}
+
+#[test]
+fn a_config_file_overrides_only_what_it_names() {
+    let dir = scratch("override");
+    let file = dir.join("small.toml");
+    std::fs::write(&file, "[lidar]\nbeams = 90\n[grids.near]\nsize = 16\n").unwrap();
+    let v = json(&hrlnav(&["bench", "--config", file.to_str().unwrap(), "--envs", "4", "--steps", "2", "--json"]));
+    assert_eq!((v["beams"].as_u64(), v["near_grid"].as_u64(), v["far_grid"].as_u64()), (Some(90), Some(16), Some(64)));
+}
