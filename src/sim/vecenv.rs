@@ -32,7 +32,7 @@ pub struct EpisodeInfo {
     /// Path driven, m.
     pub path_length: f32,
     /// Geodesic shortest path from start to the reach radius (SPL's `l_i`), m; computed
-    /// for successful episodes (SPL needs it only there) or when the curriculum did.
+    /// for successful episodes only, the one case SPL needs it.
     pub shortest_path: Option<f32>,
 }
 
@@ -234,7 +234,7 @@ impl VecEnv {
                     steps: ep.steps,
                     return_env: ep.return_env,
                     path_length: ep.path_length,
-                    shortest_path: world.geodesic,
+                    shortest_path: None,
                 });
                 let mut o = robot::odometry(&before, state);
                 if noise[0] > 0.0 || noise[1] > 0.0 {
@@ -281,7 +281,7 @@ impl VecEnv {
                 .filter(|(_, _, _, _, info, _, _)| info.is_some())
                 .for_each(|(world, rng, state, ep, info, vel, odom)| {
                     let info = info.as_mut().expect("filtered");
-                    if info.success && info.shortest_path.is_none() {
+                    if info.success {
                         info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
                     }
                     *world = World::generate(params, rng);
