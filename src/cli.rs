@@ -11,7 +11,6 @@ use crate::config::{BackendKind, Config, WorldKind};
 use crate::eval::{RecordedEpisode, Summary, run_trials};
 use crate::render::{EpisodePicture, GridPanels, save_episode};
 use crate::sim::VecEnv;
-use crate::sim::sensor::SensorSpec;
 
 #[derive(Parser)]
 #[command(name = "hrlnav", version, about = "Sensor-based navigation with hierarchical RL: batched lidar simulator and agents")]
@@ -146,7 +145,7 @@ fn run(cli: Cli) -> Result<()> {
             bar.finish_and_clear();
             let summary = Summary::new("random", s.kind.name(), seed, &episodes);
             if let Some(path) = png {
-                save_recorded(&s.cfg, &env, &first, false, &path)?;
+                save_recorded(&env, &first, false, &path)?;
             }
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
@@ -159,7 +158,7 @@ fn run(cli: Cli) -> Result<()> {
             let mut env = make_env(&s, 1)?;
             let mut policy = RandomWalker::new(env.robot(), seed);
             let (_, first) = run_trials(&mut env, &mut policy, 1, seed, || {})?;
-            save_recorded(&s.cfg, &env, &first, grids, &out)?;
+            save_recorded(&env, &first, grids, &out)?;
             let i = first.info;
             println!(
                 "{}: {} after {} steps, path {:.2} m",
@@ -179,8 +178,8 @@ fn progress(len: u64) -> ProgressBar {
     bar
 }
 
-fn save_recorded(cfg: &Config, env: &VecEnv, rec: &RecordedEpisode, grids: bool, path: &std::path::Path) -> Result<()> {
-    let spec = SensorSpec::from_config(cfg)?;
+fn save_recorded(env: &VecEnv, rec: &RecordedEpisode, grids: bool, path: &std::path::Path) -> Result<()> {
+    let spec = env.spec();
     let pic = EpisodePicture {
         world: &rec.world,
         trajectory: &rec.trajectory,

@@ -207,6 +207,13 @@ pub struct BenchConfig {
     pub seed: u64,
 }
 
+impl Config {
+    /// Robot centre to pole centre distance at which the target counts as reached, m.
+    pub fn reach_distance(&self) -> f32 {
+        self.robot.radius + self.episode.reach_radius
+    }
+}
+
 impl Default for Config {
     fn default() -> Self {
         Self::from_toml_str(DEFAULT_TOML, "<embedded defaults>").expect("embedded defaults are valid")

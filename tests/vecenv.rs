@@ -60,7 +60,7 @@ fn collisions_terminate_with_the_collision_reward_and_autoreset() {
             if !ended[i] {
                 // The final state is the first episode's, the row's state a new start.
                 assert!(out.final_obs.states[k].position().distance(before[i].position()) <= 0.1 + 1e-5);
-                assert_ne!(env_start(&out, i), starts[i].position);
+                assert_ne!(out.states[i].position(), starts[i].position);
                 // The final observation differs from the new episode's first one.
                 let (a, b) = (&out.final_obs.obs.ranges[k * 360..(k + 1) * 360], &out.obs.ranges[i * 360..(i + 1) * 360]);
                 assert_ne!(a, b);
@@ -72,10 +72,6 @@ fn collisions_terminate_with_the_collision_reward_and_autoreset() {
         }
     }
     assert!(ended.iter().all(|&e| e), "every robot driving straight must collide");
-}
-
-fn env_start(out: &hrlnav::sim::StepOutput, i: usize) -> glam::Vec2 {
-    out.states[i].position()
 }
 
 #[test]

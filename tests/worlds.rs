@@ -13,7 +13,7 @@ const SEEDS: u64 = 10_000;
 #[test]
 fn every_world_is_solvable_over_ten_thousand_seeds_per_kind() {
     let cfg = Config::default();
-    let reach = cfg.robot.radius + cfg.episode.reach_radius;
+    let reach = cfg.reach_distance();
     for kind in KINDS {
         let unsolvable: Vec<u64> = (0..SEEDS)
             .into_par_iter()
@@ -37,7 +37,7 @@ fn start_and_target_keep_their_clearances() {
             let target_wall = w.walls.iter().map(|r| r.distance(w.target)).fold(f32::MAX, f32::min);
             assert!(start_wall >= cfg.robot.radius + wc.start_margin - 1e-4, "{kind:?} seed {seed}: start {start_wall}");
             assert!(target_wall >= wc.target_wall_clearance - 1e-4, "{kind:?} seed {seed}: target {target_wall}");
-            let reach = cfg.robot.radius + cfg.episode.reach_radius;
+            let reach = cfg.reach_distance();
             assert!(w.start.position.distance(w.target) > reach, "{kind:?} seed {seed}: starts at the target");
             assert!(w.free.iter().any(|r| r.contains(w.start.position)));
             assert!(w.free.iter().any(|r| r.contains(w.target)));
@@ -108,7 +108,7 @@ fn rooms_chain_one_to_three_pieces_with_robot_sized_doorways() {
 fn curriculum_bounds_the_geodesic_start_target_distance() {
     let mut cfg = Config::default();
     cfg.curriculum = CurriculumConfig { min_geodesic: Some(1.0), max_geodesic: Some(2.0) };
-    let reach = cfg.robot.radius + cfg.episode.reach_radius;
+    let reach = cfg.reach_distance();
     for kind in KINDS {
         let mut within = 0;
         for seed in 0..200 {

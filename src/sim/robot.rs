@@ -77,7 +77,7 @@ impl RobotParams {
             ang_acc_max: r.ang_acc_max,
             dt: 1.0 / r.control_hz,
             max_substep_length: r.max_substep_length,
-            reach_distance: r.radius + cfg.episode.reach_radius,
+            reach_distance: cfg.reach_distance(),
         }
     }
 }

@@ -82,7 +82,8 @@ pub struct VecEnv {
     robot: RobotParams,
     reward_cfg: RewardConfig,
     max_steps: u32,
-    odom_noise: [f32; 2],
+    /// Odometry noise on translation and rotation, when configured.
+    odom_noise: Option<(Normal<f32>, Normal<f32>)>,
     sensor: Box<dyn SensorBackend>,
     worlds: Vec<World>,
     rngs: Vec<Pcg64Mcg>,
@@ -103,12 +104,18 @@ impl VecEnv {
     pub fn new(cfg: &Config, kind: WorldKind, n: usize, sensor: Box<dyn SensorBackend>) -> Result<Self> {
         anyhow::ensure!(n > 0, "a VecEnv needs at least one env");
         let spec = sensor.spec().clone();
+        let r = &cfg.robot;
+        let odom_noise = if r.odom_noise_xy > 0.0 || r.odom_noise_theta > 0.0 {
+            Some((Normal::new(0.0, r.odom_noise_xy)?, Normal::new(0.0, r.odom_noise_theta)?))
+        } else {
+            None
+        };
         Ok(Self {
             world_params: WorldParams::from_config(cfg, kind),
             robot: RobotParams::from_config(cfg),
             reward_cfg: cfg.reward.clone(),
             max_steps: cfg.episode.max_steps(kind),
-            odom_noise: [cfg.robot.odom_noise_xy, cfg.robot.odom_noise_theta],
+            odom_noise,
             sensor,
             worlds: Vec::new(),
             rngs: Vec::new(),
@@ -197,7 +204,7 @@ impl VecEnv {
         anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
         anyhow::ensure!(!self.worlds.is_empty(), "step called before reset");
         let t0 = Instant::now();
-        let (robot, rew, max_steps, noise) = (&self.robot, &self.reward_cfg, self.max_steps, self.odom_noise);
+        let (robot, rew, max_steps, noise) = (&self.robot, &self.reward_cfg, self.max_steps, &self.odom_noise);
         (
             self.states.par_iter_mut(),
             self.episodes.par_iter_mut(),
@@ -237,9 +244,7 @@ impl VecEnv {
                     shortest_path: None,
                 });
                 let mut o = robot::odometry(&before, state);
-                if noise[0] > 0.0 || noise[1] > 0.0 {
-                    let n_xy = Normal::new(0.0, noise[0]).expect("validated std");
-                    let n_th = Normal::new(0.0, noise[1]).expect("validated std");
+                if let Some((n_xy, n_th)) = noise {
                     o[0] += n_xy.sample(rng);
                     o[1] += n_xy.sample(rng);
                     o[2] += n_th.sample(rng);

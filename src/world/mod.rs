@@ -58,7 +58,7 @@ impl WorldParams {
             kind,
             config: cfg.world.clone(),
             robot_radius: cfg.robot.radius,
-            reach_distance: cfg.robot.radius + cfg.episode.reach_radius,
+            reach_distance: cfg.reach_distance(),
             curriculum: cfg.curriculum,
         }
     }
