@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
+use crate::gpu::AdapterReport;
 use crate::sim::{Action, VecEnv};
 
 /// Untimed steps before measuring (first-touch allocations, caches, thread pool).
@@ -31,11 +32,18 @@ pub struct BenchReport {
     pub kinematics_s: f64,
     pub raycast_s: f64,
     pub grids_s: f64,
+    /// Device results copied into host observations (GPU backend).
+    pub readback_s: f64,
     pub reset_s: f64,
+    /// The GPU adapter, for the GPU backend.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub adapter: Option<AdapterReport>,
+    /// Whether scans and grids were copied to host memory every step.
+    pub host_observations: bool,
 }
 
 /// Steps `env` `steps` times with a seeded random walker and reports the rate.
-pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64) -> Result<BenchReport> {
+pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64, host_observations: bool) -> Result<BenchReport> {
     let n = env.len();
     let mut policy = RandomWalker::new(env.robot(), seed);
     let mut actions = vec![Action::default(); n];
@@ -71,7 +79,10 @@ pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64) -> Result<
         kinematics_s: t.kinematics.as_secs_f64(),
         raycast_s: t.raycast.as_secs_f64(),
         grids_s: t.grids.as_secs_f64(),
+        readback_s: t.readback.as_secs_f64(),
         reset_s: t.reset.as_secs_f64(),
+        adapter: env.adapter(),
+        host_observations,
     })
 }
 
@@ -79,9 +90,9 @@ impl BenchReport {
     pub fn table(&self) -> String {
         let pct = |s: f64| 100.0 * s / self.wall_s;
         format!(
-            "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\n  raycast      {:.1}%\n  grids        {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
+            "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\n  raycast      {:.1}%\n  grids        {:.1}%\n  readback     {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
             self.backend, self.env, self.envs, self.steps, self.beams, self.far_grid, self.near_grid,
-            self.env_steps_per_sec, self.rays_per_sec, pct(self.kinematics_s), pct(self.raycast_s), pct(self.grids_s), pct(self.reset_s), self.episodes
+            self.env_steps_per_sec, self.rays_per_sec, pct(self.kinematics_s), pct(self.raycast_s), pct(self.grids_s), pct(self.readback_s), pct(self.reset_s), self.episodes
         )
     }
 }

@@ -8,6 +8,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::agent::random::RandomWalker;
 use crate::config::{BackendKind, Config, WorldKind};
+use crate::sim::sensor::gpu::GridReadback;
+use crate::sim::sensor::open_backend;
 use crate::eval::{RecordedEpisode, Summary, run_trials};
 use crate::render::{EpisodePicture, GridPanels, save_episode};
 use crate::sim::VecEnv;
@@ -50,6 +52,10 @@ enum Command {
         steps: Option<u32>,
         #[arg(long)]
         seed: Option<u64>,
+        /// GPU backend: leave scans and grids in device memory, as for a learner on the same
+        /// device, instead of copying them into host observations.
+        #[arg(long)]
+        device_grids: bool,
         /// One JSON line instead of a table.
         #[arg(long)]
         json: bool,
@@ -114,19 +120,18 @@ fn setup(common: &Common) -> Result<Setup> {
     Ok(Setup { cfg, kind })
 }
 
-fn make_env(s: &Setup, n: u32) -> Result<VecEnv> {
-    match s.cfg.sim.backend {
-        BackendKind::Cpu => VecEnv::cpu(&s.cfg, s.kind, n as usize),
-    }
+fn make_env(s: &Setup, n: u32, readback: GridReadback) -> Result<VecEnv> {
+    let sensor = open_backend(&s.cfg, s.cfg.sim.backend, readback)?;
+    VecEnv::new(&s.cfg, s.kind, n as usize, sensor)
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Bench { common, envs, steps, seed, json } => {
+        Command::Bench { common, envs, steps, seed, device_grids, json } => {
             let s = setup(&common)?;
-            let mut env = make_env(&s, envs.unwrap_or(s.cfg.bench.envs))?;
+            let mut env = make_env(&s, envs.unwrap_or(s.cfg.bench.envs), if device_grids { GridReadback::Device } else { GridReadback::Host })?;
             let steps = steps.unwrap_or(s.cfg.bench.steps) as usize;
-            let report = crate::bench::run(&mut env, s.kind.name(), steps, seed.unwrap_or(s.cfg.bench.seed))?;
+            let report = crate::bench::run(&mut env, s.kind.name(), steps, seed.unwrap_or(s.cfg.bench.seed), !device_grids)?;
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {
@@ -138,7 +143,7 @@ fn run(cli: Cli) -> Result<()> {
             let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
             anyhow::ensure!(trials > 0, "--trials must be at least 1");
             let seed = seed.unwrap_or(s.cfg.eval.seed);
-            let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32))?;
+            let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32), GridReadback::Host)?;
             let mut policy = RandomWalker::new(env.robot(), seed);
             let bar = if json { ProgressBar::hidden() } else { progress(trials as u64) };
             let (episodes, first) = run_trials(&mut env, &mut policy, trials, seed, || bar.inc(1))?;
@@ -155,7 +160,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Render { common, agent: AgentKind::Random, seed, out, grids } => {
             let s = setup(&common)?;
-            let mut env = make_env(&s, 1)?;
+            let mut env = make_env(&s, 1, GridReadback::Host)?;
             let mut policy = RandomWalker::new(env.robot(), seed);
             let (_, first) = run_trials(&mut env, &mut policy, 1, seed, || {})?;
             save_recorded(&env, &first, grids, &out)?;

@@ -180,7 +180,12 @@ pub struct RewardConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
+    /// The reference: rayon over envs, bit-for-bit deterministic.
     Cpu,
+    /// WGSL kernels on any Vulkan adapter, software drivers (lavapipe) included.
+    Gpu,
+    /// A hardware GPU if there is one, else the CPU.
+    Auto,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -10,6 +10,7 @@ pub mod cli;
 pub mod config;
 pub mod eval;
 pub mod fsutil;
+pub mod gpu;
 pub mod render;
 pub mod sim;
 pub mod world;

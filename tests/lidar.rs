@@ -5,14 +5,13 @@
 
 mod common;
 
-use common::{KINDS, rng, world};
+use common::{KINDS, random_pose, rng, world};
 use glam::DVec2;
 use hrlnav::config::{Config, LidarConfig};
 use hrlnav::sim::RobotState;
 use hrlnav::sim::sensor::cpu::CpuSensor;
 use hrlnav::sim::sensor::{HitClass, LidarSpec, SensorSpec};
 use hrlnav::world::World;
-use rand::Rng;
 
 /// The oracle: nearest intersection over all primitives, in f64, no acceleration structure.
 fn oracle(world: &World, origin: DVec2, dir: DVec2, range_max: f64) -> (f64, HitClass) {
@@ -42,18 +41,6 @@ fn oracle(world: &World, origin: DVec2, dir: DVec2, range_max: f64) -> (f64, Hit
         }
     }
     best
-}
-
-/// A random collision-free pose in `world`, sometimes right next to a wall or the pole.
-fn random_pose(world: &World, cfg: &Config, rng: &mut impl Rng) -> RobotState {
-    let r = cfg.robot.radius;
-    loop {
-        let p = world.sample_free(r, rng).unwrap();
-        let p = if rng.random::<f32>() < 0.2 { world.target + (p - world.target).normalize() * (r + 0.1 + 0.05) } else { p };
-        if world.wall_distance_within(p, r) >= r && p.distance(world.target) >= r + world.target_radius {
-            return RobotState { x: p.x, y: p.y, theta: rng.random_range(-3.2..3.2), v: 0.0, omega: 0.0 };
-        }
-    }
 }
 
 fn check_against_oracle(cfg: &Config, poses_per_world: usize, worlds: u64) -> (usize, usize) {

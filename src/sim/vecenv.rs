@@ -15,7 +15,7 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use super::robot::{self, Action, RobotParams, RobotState};
-use super::sensor::{Observations, Rows, SensorBackend, SensorSpec};
+use super::sensor::{Observations, Rows, SensorBackend, SensorSpec, SensorTiming};
 use crate::config::{Config, CurriculumConfig, RewardConfig, WorldKind};
 use crate::world::{World, WorldParams, geodesic};
 
@@ -52,6 +52,8 @@ pub struct StepTiming {
     pub kinematics: Duration,
     pub raycast: Duration,
     pub grids: Duration,
+    /// Sensor results copied from the device (GPU backend only).
+    pub readback: Duration,
     /// Shortest paths of finished episodes, new worlds, and their first observations.
     pub reset: Duration,
 }
@@ -68,6 +70,14 @@ pub struct StepOutput<'a> {
     /// `Some` for the envs whose episode ended in this step.
     pub info: &'a [Option<EpisodeInfo>],
     pub final_obs: &'a FinalObservations,
+}
+
+impl StepTiming {
+    fn add_sensor(&mut self, t: SensorTiming) {
+        self.raycast += t.raycast;
+        self.grids += t.grids;
+        self.readback += t.readback;
+    }
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -154,6 +164,10 @@ impl VecEnv {
         self.sensor.name()
     }
 
+    pub fn adapter(&self) -> Option<crate::gpu::AdapterReport> {
+        self.sensor.adapter()
+    }
+
     pub fn robot(&self) -> &RobotParams {
         &self.robot
     }
@@ -194,8 +208,7 @@ impl VecEnv {
         self.obs.odometry.fill(0.0);
         self.sensor.worlds_changed(&self.worlds, Rows::All)?;
         let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
-        self.timing.raycast += t.raycast;
-        self.timing.grids += t.grids;
+        self.timing.add_sensor(t);
         Ok(&self.obs)
     }
 
@@ -256,8 +269,7 @@ impl VecEnv {
         self.timing.kinematics += t1 - t0;
 
         let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
-        self.timing.raycast += t.raycast;
-        self.timing.grids += t.grids;
+        self.timing.add_sensor(t);
 
         let t2 = Instant::now();
         for (d, i) in self.done.iter_mut().zip(&self.info) {

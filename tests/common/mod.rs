@@ -3,10 +3,12 @@
 
 use glam::Vec2;
 use hrlnav::config::{Config, WorldKind};
+use hrlnav::gpu::{AdapterChoice, GpuContext};
+use hrlnav::sim::RobotState;
 use hrlnav::world::accel::AccelGrid;
 use hrlnav::world::geometry::{Pose, Rect, Segment};
 use hrlnav::world::{World, WorldParams};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 pub const KINDS: [WorldKind; 2] = [WorldKind::Rooms, WorldKind::Mazes];
@@ -46,3 +48,31 @@ pub fn box_world(w: f32, h: f32, extra: &[Rect], start: Vec2, target: Vec2) -> W
     }
 }
 
+
+/// A random collision-free pose in `world`, sometimes right next to a wall or the pole.
+pub fn random_pose(world: &World, cfg: &Config, rng: &mut impl Rng) -> RobotState {
+    let r = cfg.robot.radius;
+    loop {
+        let p = world.sample_free(r, rng).unwrap();
+        let p = if rng.random::<f32>() < 0.2 { world.target + (p - world.target).normalize() * (r + 0.1 + 0.05) } else { p };
+        if world.wall_distance_within(p, r) >= r && p.distance(world.target) >= r + world.target_radius {
+            return RobotState { x: p.x, y: p.y, theta: rng.random_range(-3.2..3.2), v: 0.0, omega: 0.0 };
+        }
+    }
+}
+
+
+/// The GPU for a `gpu` test, or `None` (the test then skips, saying why). With
+/// `HRLNAV_REQUIRE_GPU=1` (as in CI, on lavapipe) a missing adapter fails the test instead.
+pub fn gpu_or_skip(test: &str) -> Option<GpuContext> {
+    match GpuContext::new(AdapterChoice::Any) {
+        Ok(ctx) => Some(ctx),
+        Err(e) if std::env::var("HRLNAV_REQUIRE_GPU").as_deref() == Ok("1") => {
+            panic!("{test}: HRLNAV_REQUIRE_GPU=1 but no GPU adapter: {e:#}")
+        }
+        Err(e) => {
+            eprintln!("skipping {test}: {e:#}");
+            None
+        }
+    }
+}

@@ -10,7 +10,7 @@ use anyhow::Result;
 use glam::Vec2;
 use rayon::prelude::*;
 
-use super::{GridTable, HitClass, NO_BEAM, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, UNKNOWN, cell_state};
+use super::{GridTable, HitClass, heading, NO_BEAM, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, UNKNOWN, cell_state};
 use crate::sim::robot::RobotState;
 use crate::world::World;
 use crate::world::geometry::ray_circle;
@@ -25,7 +25,7 @@ pub struct CpuSensor {
 
 impl CpuSensor {
     pub fn new(spec: SensorSpec) -> Self {
-        let beam_dirs = (0..spec.lidar.beams).map(|k| Vec2::from_angle(spec.lidar.beam_angle(k))).collect();
+        let beam_dirs = spec.lidar.beam_directions();
         let far_table = GridTable::new(&spec.far, &spec.lidar);
         let near_table = GridTable::new(&spec.near, &spec.lidar);
         Self { spec, beam_dirs, far_table, near_table }
@@ -35,7 +35,7 @@ impl CpuSensor {
     /// backend casts (range accuracy is stated for this direction).
     #[inline]
     pub fn beam_direction(&self, theta: f32, k: usize) -> Vec2 {
-        Vec2::from_angle(theta).rotate(self.beam_dirs[k])
+        heading(theta).rotate(self.beam_dirs[k])
     }
 
     /// One scan from `state` in `world` into `ranges` and `hits` (`B` entries each).
@@ -104,6 +104,6 @@ impl SensorBackend for CpuSensor {
                 Self::fill_grid(&self.far_table, r, h, far);
                 Self::fill_grid(&self.near_table, r, h, near);
             });
-        Ok(SensorTiming { raycast: t1 - t0, grids: t1.elapsed() })
+        Ok(SensorTiming { raycast: t1 - t0, grids: t1.elapsed(), readback: Default::default() })
     }
 }

@@ -13,13 +13,15 @@
 //!   a map seen from above with the robot facing right, at the centre.
 
 pub mod cpu;
+pub mod gpu;
 
 use std::time::Duration;
 
 use anyhow::{Result, bail};
 use glam::Vec2;
 
-use crate::config::{Config, GridConfig, LidarConfig};
+use crate::config::{BackendKind, Config, GridConfig, LidarConfig};
+use crate::gpu::{AdapterChoice, AdapterReport, GpuContext};
 use crate::sim::robot::RobotState;
 use crate::world::World;
 
@@ -88,6 +90,11 @@ impl LidarSpec {
 
     pub fn beam_angle(&self, k: u32) -> f32 {
         self.angle_min + k as f32 * self.angle_increment
+    }
+
+    /// Robot-frame unit direction of every beam: the table all backends rotate.
+    pub fn beam_directions(&self) -> Vec<Vec2> {
+        (0..self.beams).map(|k| Vec2::from_angle(self.beam_angle(k))).collect()
     }
 
     /// The beam nearest to robot-frame angle `phi`, if `phi` lies within the scan.
@@ -277,11 +284,20 @@ impl Rows<'_> {
     }
 }
 
+/// The robot heading `(cos θ, sin θ)` that rotates the beam table into the world frame;
+/// every backend takes it from here, so all cast bit-identical beam directions.
+#[inline]
+pub fn heading(theta: f32) -> Vec2 {
+    Vec2::from_angle(theta)
+}
+
 /// Time spent by a backend in one `sense` call.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SensorTiming {
     pub raycast: Duration,
     pub grids: Duration,
+    /// Copying device results into [`Observations`] (zero on the CPU).
+    pub readback: Duration,
 }
 
 /// A way to compute scans and grids for a batch of envs. Callers see only this trait, so
@@ -295,4 +311,34 @@ pub trait SensorBackend: Send {
     /// Scans and grids of the robots in `rows`, written into those rows of `obs`
     /// (`ranges`, `hits`, `far`, `near`).
     fn sense(&mut self, worlds: &[World], states: &[RobotState], rows: Rows, obs: &mut Observations) -> Result<SensorTiming>;
+    /// The GPU adapter doing the work, if any.
+    fn adapter(&self) -> Option<AdapterReport> {
+        None
+    }
+}
+
+/// Opens the backend `kind` names. `Auto` takes a hardware GPU if there is one and the CPU
+/// backend otherwise, and says which on stderr; `Gpu` accepts software drivers too and
+/// fails with a clear error when there is no adapter at all.
+pub fn open_backend(cfg: &Config, kind: BackendKind, readback: gpu::GridReadback) -> Result<Box<dyn SensorBackend>> {
+    let spec = SensorSpec::from_config(cfg)?;
+    let ctx = match kind {
+        BackendKind::Cpu => None,
+        BackendKind::Gpu => Some(GpuContext::new(AdapterChoice::Any)?),
+        BackendKind::Auto => match GpuContext::new(AdapterChoice::HardwareOnly) {
+            Ok(ctx) => {
+                eprintln!("backend auto: GPU {}", ctx.report().name);
+                Some(ctx)
+            }
+            Err(e) => {
+                eprintln!("backend auto: CPU ({e})");
+                None
+            }
+        },
+    };
+    match ctx {
+        Some(ctx) => Ok(Box::new(gpu::GpuSensor::new(spec, ctx, readback)?)),
+        None if readback == gpu::GridReadback::Device => bail!("grids kept on the device need the GPU backend (--backend gpu)"),
+        None => Ok(Box::new(cpu::CpuSensor::new(spec))),
+    }
 }
