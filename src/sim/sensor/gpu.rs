@@ -14,7 +14,7 @@
 //! resets (which generate worlds on the CPU anyway), and keeping them there makes the
 //! per-step upload just the poses.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Result, bail, ensure};
 use bytemuck::{Pod, Zeroable};
@@ -441,10 +441,14 @@ impl SensorBackend for GpuSensor {
         let t1 = Instant::now();
         self.run_kernel("grids", &self.grid, &batch.grid_bind, m * (p.far_cells + p.near_cells))?;
         let t2 = Instant::now();
-        if let Some(staging) = &batch.staging {
-            self.read_back(batch, staging, obs)?;
-        }
-        Ok(SensorTiming { raycast: t1 - t0, grids: t2 - t1, readback: t2.elapsed() })
+        let readback = match &batch.staging {
+            Some(staging) => {
+                self.read_back(batch, staging, obs)?;
+                t2.elapsed()
+            }
+            None => Duration::ZERO,
+        };
+        Ok(SensorTiming { raycast: t1 - t0, grids: t2 - t1, readback })
     }
 
     fn adapter(&self) -> Option<AdapterReport> {
