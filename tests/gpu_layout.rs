@@ -83,6 +83,6 @@ fn gpu_dispatch_covers_batches_beyond_one_dimension() {
         assert!(x <= 65535 && y <= 65535, "{invocations}: {x} x {y}");
         let (groups, needed) = (x as u64 * y as u64, (invocations as u64).div_ceil(WORKGROUP_SIZE as u64));
         assert!(groups >= needed, "{invocations} not covered by {x} x {y}");
-        assert!(groups - needed < x as u64, "{invocations}: {x} x {y} wastes more than one row");
+        assert!(groups - needed < y as u64, "{invocations}: {x} x {y} leaves too many groups idle");
     }
 }

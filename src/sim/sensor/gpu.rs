@@ -84,10 +84,12 @@ pub struct SenseParams {
 }
 
 /// Workgroups `(x, y)` covering `invocations`, as the kernels' `invocation_index` expects.
+/// Rows are as long as the limit allows and as even as possible, so at most `y - 1` groups
+/// have nothing to do.
 pub fn dispatch_size(invocations: u32) -> (u32, u32) {
-    let groups = invocations.div_ceil(WORKGROUP_SIZE);
-    let x = groups.clamp(1, MAX_GROUPS_PER_DIMENSION);
-    (x, groups.div_ceil(x))
+    let groups = invocations.div_ceil(WORKGROUP_SIZE).max(1);
+    let y = groups.div_ceil(MAX_GROUPS_PER_DIMENSION);
+    (groups.div_ceil(y), y)
 }
 
 /// Where the grids end up after `sense`.
