@@ -1,7 +1,17 @@
 //! The one wgpu device of a process: picked once, then shared by the GPU sensor and by
-//! Burn's wgpu backend (see [`GpuContext::burn_device`]).
+//! Burn's wgpu backend ([`GpuContext::burn_device`]), so that simulator buffers become
+//! Burn tensors with one device-side copy and no trip through host memory
+//! ([`GpuContext::tensor_from_buffer`]).
 
-use anyhow::{Context, Result, bail};
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result, anyhow, bail, ensure};
+use burn::Tensor;
+use burn::backend::Cube;
+use burn::backend::wgpu::CubeTensor;
+use burn::cubecl::wgpu::{AutoCompiler, WgpuServer};
+use burn::tensor::wgpu::WgpuSetup;
+use burn::tensor::{DType, Device};
 use serde::Serialize;
 
 /// Which adapters [`GpuContext::new`] may pick.
@@ -30,6 +40,9 @@ pub struct GpuContext {
     pub adapter: wgpu::Adapter,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
+    /// Burn's handle on this device, registered once on first use (Burn does not detect
+    /// a second registration of the same handles).
+    burn: Arc<Mutex<Option<Device>>>,
 }
 
 /// Preference among adapters: discrete before integrated before virtual before software.
@@ -79,7 +92,7 @@ impl GpuContext {
             ..Default::default()
         }))
         .with_context(|| format!("opening device on {}", describe(&adapter.get_info())))?;
-        Ok(Self { instance, adapter, device, queue })
+        Ok(Self { instance, adapter, device, queue, burn: Arc::default() })
     }
 
     pub fn report(&self) -> AdapterReport {
@@ -89,6 +102,55 @@ impl GpuContext {
 
     pub fn is_hardware(&self) -> bool {
         is_hardware(self.adapter.get_info().device_type)
+    }
+
+    /// Burn's wgpu device running on this very `wgpu::Device` and `Queue`.
+    pub fn burn_device(&self) -> Result<Device> {
+        let mut slot = self.burn.lock().expect("burn device lock");
+        if let Some(device) = slot.as_ref() {
+            return Ok(device.clone());
+        }
+        let setup = WgpuSetup {
+            instance: self.instance.clone(),
+            adapter: self.adapter.clone(),
+            device: self.device.clone(),
+            queue: self.queue.clone(),
+            backend: self.adapter.get_info().backend,
+        };
+        let device = Device::wgpu_options()
+            .setup(setup)
+            .init()
+            .map_err(|e| anyhow!("sharing the simulator's wgpu device with Burn: {e}"))?;
+        Ok(slot.insert(device).clone())
+    }
+
+    /// A new f32 tensor of `shape` on [`Self::burn_device`], filled from `src` (starting at
+    /// byte `src_offset`) by one buffer-to-buffer copy on the shared queue.
+    ///
+    /// Ordering: Burn's pending work is flushed first, so none of it can run after the copy
+    /// into memory it may have just released; every later Burn submission runs after the copy
+    /// because both use the same queue.
+    pub fn tensor_from_buffer<const D: usize>(&self, src: &wgpu::Buffer, src_offset: u64, shape: [usize; D]) -> Result<Tensor<D>> {
+        let device = self.burn_device()?;
+        let bytes = shape.iter().product::<usize>() as u64 * 4;
+        ensure!(src_offset + bytes <= src.size(), "copying {bytes} bytes at {src_offset} from a buffer of {}", src.size());
+        let tensor = Tensor::<D>::empty(shape, (&device, DType::F32));
+        let primitive: CubeTensor = tensor
+            .try_into_primitive::<Cube>()
+            .map_err(|_| anyhow!("the shared Burn device is not a cubecl (wgpu) device"))?;
+        ensure!(primitive.is_contiguous(), "a fresh Burn tensor is expected to be contiguous");
+        let managed = primitive
+            .client
+            .get_resource::<WgpuServer<AutoCompiler>>(primitive.handle.clone())
+            .map_err(|e| anyhow!("locating the Burn tensor's buffer: {e:?}"))?;
+        let target = managed.resource();
+        ensure!(target.size >= bytes, "Burn allocated {} bytes for {bytes}", target.size);
+        primitive.client.flush().map_err(|e| anyhow!("flushing Burn's queue: {e:?}"))?;
+        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("buffer to Burn tensor") });
+        encoder.copy_buffer_to_buffer(src, src_offset, &target.buffer, target.offset, bytes);
+        self.queue.submit([encoder.finish()]);
+        drop(managed);
+        Ok(Tensor::from_primitive::<Cube>(primitive))
     }
 }
 

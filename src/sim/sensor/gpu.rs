@@ -98,7 +98,7 @@ pub enum GridReadback {
     /// Scans and grids are copied into [`Observations`], like the CPU backend does.
     Host,
     /// Nothing is read back: scans and grids stay in device buffers for a learner on the
-    /// same device ([`GpuSensor::grid_buffers`]); `Observations` keep their old contents.
+    /// same device ([`GpuSensor::grid_tensors`]); `Observations` keep their old contents.
     Device,
 }
 
@@ -200,10 +200,16 @@ impl GpuSensor {
         &self.ctx
     }
 
-    /// The device buffers holding `far [N, 2, H, W]` and `near [N, 2, H, W]` after the last
-    /// `sense`, once worlds are uploaded.
-    pub fn grid_buffers(&self) -> Option<(&wgpu::Buffer, &wgpu::Buffer)> {
-        self.batch.as_ref().map(|b| (&b.far, &b.near))
+    /// The far and near grids of the last `sense`, `[N, 2, H, W]` each, as Burn tensors on
+    /// the shared device ([`GpuContext::burn_device`]): one device-side copy per grid, no
+    /// host memory.
+    pub fn grid_tensors(&self) -> Result<(burn::Tensor<4>, burn::Tensor<4>)> {
+        let Some(batch) = self.batch.as_ref() else { bail!("GPU sensor: no grids before the first sense") };
+        let shape = |g: &super::GridSpec| [batch.n, super::GRID_CHANNELS, g.size as usize, g.size as usize];
+        Ok((
+            self.ctx.tensor_from_buffer(&batch.far, 0, shape(&self.spec.far))?,
+            self.ctx.tensor_from_buffer(&batch.near, 0, shape(&self.spec.near))?,
+        ))
     }
 
     /// Allocates the buffers of `n` envs whose world slots hold `cells_per_env` cell
