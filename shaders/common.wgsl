@@ -3,7 +3,7 @@
 // tests/gpu_layout.rs checks sizes and offsets against naga's reflection of this file.
 
 // Invocations per workgroup of both kernels (Rust: WORKGROUP_SIZE).
-const WORKGROUP_SIZE: u32 = 64u;
+const WORKGROUP_SIZE: u32 = 256u;
 // Stands in for +infinity: WGSL has no infinity literal.
 const FAR_AWAY: f32 = 3.0e38;
 

@@ -31,7 +31,7 @@ pub const LIDAR_WGSL: &str = concat!(include_str!("../../../shaders/common.wgsl"
 pub const GRID_WGSL: &str = concat!(include_str!("../../../shaders/common.wgsl"), include_str!("../../../shaders/grid.wgsl"));
 
 /// Invocations per workgroup of both kernels (`WORKGROUP_SIZE` in common.wgsl).
-pub const WORKGROUP_SIZE: u32 = 64;
+pub const WORKGROUP_SIZE: u32 = 256;
 /// WebGPU's limit on workgroups along one dispatch dimension.
 const MAX_GROUPS_PER_DIMENSION: u32 = 65535;
 /// Headroom of the per-env world slots over the largest world seen, so that later resets
