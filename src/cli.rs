@@ -10,6 +10,7 @@ use crate::agent::random::RandomWalker;
 use crate::config::{BackendKind, Config, WorldKind};
 use crate::eval::{RecordedEpisode, Summary, run_trials};
 use crate::render::{EpisodePicture, GridPanels, save_episode};
+use crate::rl::train::{TaskConfig, Trainer};
 use crate::sim::VecEnv;
 
 #[derive(Parser)]
@@ -23,6 +24,13 @@ pub struct Cli {
 enum AgentKind {
     /// Uniformly random velocity commands (the paper's random walker).
     Random,
+}
+
+/// Tasks `hrlnav td3` can learn.
+#[derive(Clone, Copy, ValueEnum)]
+enum Task {
+    /// Gymnasium's Pendulum-v1, built in (configs/td3-pendulum.toml).
+    Pendulum,
 }
 
 #[derive(clap::Args)]
@@ -87,6 +95,31 @@ enum Command {
         #[arg(long)]
         grids: bool,
     },
+    /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
+    Td3 {
+        #[arg(long, value_enum)]
+        task: Task,
+        /// TOML file overriding any subset of the task's embedded defaults.
+        #[arg(long, conflicts_with = "resume")]
+        config: Option<PathBuf>,
+        /// Env transitions in total, all envs together; defaults to `train.steps`. With
+        /// `--resume`, the total including the checkpoint's steps.
+        #[arg(long)]
+        steps: Option<u64>,
+        #[arg(long, default_value_t = 0, conflicts_with = "resume")]
+        seed: u64,
+        /// Continue the run saved in this checkpoint (its config and seed apply).
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// Write a checkpoint here at the end, and every `--checkpoint-every` steps.
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        #[arg(long, requires = "checkpoint")]
+        checkpoint_every: Option<u64>,
+        /// One JSON line instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// Entry point of the binary.
@@ -140,7 +173,7 @@ fn run(cli: Cli) -> Result<()> {
             let seed = seed.unwrap_or(s.cfg.eval.seed);
             let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32))?;
             let mut policy = RandomWalker::new(env.robot(), seed);
-            let bar = if json { ProgressBar::hidden() } else { progress(trials as u64) };
+            let bar = if json { ProgressBar::hidden() } else { progress(trials as u64, "episodes") };
             let (episodes, first) = run_trials(&mut env, &mut policy, trials, seed, || bar.inc(1))?;
             bar.finish_and_clear();
             let summary = Summary::new("random", s.kind.name(), seed, &episodes);
@@ -168,13 +201,93 @@ fn run(cli: Cli) -> Result<()> {
                 i.path_length
             );
         }
+        Command::Td3 { task: Task::Pendulum, config, steps, seed, resume, checkpoint, checkpoint_every, json } => {
+            let device = burn::tensor::Device::flex();
+            let mut trainer = match &resume {
+                Some(path) => crate::rl::checkpoint::load(path, &device)?,
+                None => Trainer::new(TaskConfig::load_pendulum(config.as_deref())?, seed, &device)?,
+            };
+            let report = train_td3(&mut trainer, "pendulum", steps, checkpoint.as_deref(), checkpoint_every, json)?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                println!("{}", report.table());
+            }
+        }
     }
     Ok(())
 }
 
-fn progress(len: u64) -> ProgressBar {
+/// Trains to `steps` (or `train.steps`), checkpointing as asked, and evaluates.
+fn train_td3(trainer: &mut Trainer, task: &str, steps: Option<u64>, checkpoint: Option<&std::path::Path>, every: Option<u64>, quiet: bool) -> Result<Td3Report> {
+    let total = steps.unwrap_or(trainer.config().train.steps);
+    let (start_steps, start_updates) = (trainer.steps(), trainer.agent().updates());
+    let bar = if quiet { ProgressBar::hidden() } else { progress(total, "steps") };
+    let chunk = every.unwrap_or(1000).max(1);
+    let t0 = std::time::Instant::now();
+    while trainer.steps() < total {
+        trainer.train(total.min(trainer.steps() + chunk));
+        bar.set_position(trainer.steps());
+        if let (Some(path), Some(_)) = (checkpoint, every) {
+            crate::rl::checkpoint::save(trainer, path)?;
+        }
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    if let Some(path) = checkpoint {
+        crate::rl::checkpoint::save(trainer, path)?;
+    }
+    let eval = trainer.evaluate(trainer.config().train.eval_episodes);
+    let updates = trainer.agent().updates() - start_updates;
+    Ok(Td3Report {
+        task: task.into(),
+        steps: trainer.steps(),
+        steps_this_run: trainer.steps() - start_steps,
+        seed: trainer.seed(),
+        mean_return: eval.mean_return,
+        std_return: eval.std_return,
+        eval_episodes: trainer.config().train.eval_episodes,
+        wall_s,
+        updates,
+        updates_per_sec: updates as f64 / wall_s,
+        hidden: trainer.config().td3.hidden.clone(),
+        envs: trainer.config().train.envs,
+    })
+}
+
+/// What `hrlnav td3` prints. `wall_s` and `updates_per_sec` cover this run's training
+/// (collection and updates, not the evaluation), as the Stable-Baselines3 peer measures.
+#[derive(serde::Serialize)]
+struct Td3Report {
+    task: String,
+    /// Env transitions collected in total (including a resumed checkpoint's).
+    steps: u64,
+    steps_this_run: u64,
+    seed: u64,
+    mean_return: f64,
+    std_return: f64,
+    eval_episodes: usize,
+    wall_s: f64,
+    /// Gradient updates in this run.
+    updates: u64,
+    updates_per_sec: f64,
+    hidden: Vec<usize>,
+    envs: usize,
+}
+
+impl Td3Report {
+    fn table(&self) -> String {
+        format!(
+            "td3 {} seed {}: {} steps, return {:.1} ± {:.1} over {} episodes\ntraining {:.1} s, {} updates, {:.1} updates/s (hidden {:?}, {} envs)",
+            self.task, self.seed, self.steps, self.mean_return, self.std_return, self.eval_episodes, self.wall_s, self.updates, self.updates_per_sec, self.hidden, self.envs
+        )
+    }
+}
+
+fn progress(len: u64, unit: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
-    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} episodes [{elapsed_precise}, eta {eta}]").expect("valid template"));
+    let template = format!("{{bar:40}} {{pos}}/{{len}} {unit} [{{elapsed_precise}}, eta {{eta}}]");
+    bar.set_style(ProgressStyle::with_template(&template).expect("valid template"));
     bar
 }
 

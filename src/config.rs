@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// The embedded defaults, so no file is needed on a fresh machine.
@@ -223,26 +224,13 @@ impl Default for Config {
 impl Config {
     /// The defaults, overridden by `path` when given.
     pub fn load(path: Option<&Path>) -> Result<Self> {
-        match path {
-            None => Ok(Self::default()),
-            Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("cannot read config file {}", p.display()))?;
-                Self::from_toml_str(&text, &p.display().to_string())
-            }
-        }
+        let cfg: Self = load_over_defaults(DEFAULT_TOML, path)?;
+        validated(cfg, path.map_or("<embedded defaults>".into(), |p| p.display().to_string()))
     }
 
     /// Parses `text` (named `origin` in errors) over the embedded defaults.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
-        let mut merged: toml::Table = DEFAULT_TOML.parse().expect("embedded defaults parse");
-        let user: toml::Table =
-            text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
-        merge(&mut merged, user);
-        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(merged))
-            .map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))?;
-        cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
-        Ok(cfg)
+        validated(parse_over_defaults(DEFAULT_TOML, text, origin)?, origin.to_string())
     }
 
     /// Checks values serde cannot; each error names its field.
@@ -335,6 +323,32 @@ impl Config {
         }
         Ok(())
     }
+}
+
+fn validated(cfg: Config, origin: String) -> Result<Config> {
+    cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+    Ok(cfg)
+}
+
+/// `defaults` (embedded TOML), overridden by the TOML file at `path` when given; errors name
+/// the file, and the field for unknown or ill-typed fields.
+pub fn load_over_defaults<T: DeserializeOwned>(defaults: &str, path: Option<&Path>) -> Result<T> {
+    match path {
+        None => parse_over_defaults(defaults, "", "<embedded defaults>"),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config file {}", p.display()))?;
+            parse_over_defaults(defaults, &text, &p.display().to_string())
+        }
+    }
+}
+
+/// Parses `text` (named `origin` in errors) deep-merged over `defaults`.
+pub fn parse_over_defaults<T: DeserializeOwned>(defaults: &str, text: &str, origin: &str) -> Result<T> {
+    let mut merged: toml::Table = defaults.parse().expect("embedded defaults parse");
+    let user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
+    merge(&mut merged, user);
+    serde_path_to_error::deserialize(toml::Value::Table(merged))
+        .map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))
 }
 
 /// Deep-merges `over` into `base`: tables merge key by key, everything else replaces.

@@ -11,5 +11,6 @@ pub mod config;
 pub mod eval;
 pub mod fsutil;
 pub mod render;
+pub mod rl;
 pub mod sim;
 pub mod world;

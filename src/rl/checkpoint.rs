@@ -1,0 +1,148 @@
+//! Checkpoints of a [`Trainer`]: everything needed to continue a run bit for bit, in one
+//! burnpack file (burn-store's format), written atomically (temp file, then rename).
+//!
+//! | entry | content |
+//! | --- | --- |
+//! | tensor `nets` (u8) | burn-store pack of [`Td3Nets`]: actor, twin critic and both targets, with parameter ids |
+//! | tensors `actor_optim`, `critic_optim` (u8) | burn-optim's Adam state packs (moments and step count per parameter id) |
+//! | tensors `replay.*` (f32) | the replay buffer's valid rows: `obs`, `action`, `reward`, `next_obs`, `not_terminated` |
+//! | metadata `format` | [`FORMAT`] |
+//! | metadata `config` | the [`TaskConfig`], JSON |
+//! | metadata `state` | seed, step and update counters, replay head, the RNGs and the envs' state, JSON |
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use burn::store::burn_pack::{Bytes, DType, Reader, Tensor as PackTensor, Writer};
+use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::tensor::Device;
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use super::pendulum::Pendulum;
+use super::td3::Td3Nets;
+use super::train::{TaskConfig, Trainer};
+use crate::fsutil::write_atomic;
+
+/// Value of the `format` metadata entry; other values are refused.
+pub const FORMAT: &str = "hrlnav-td3-checkpoint/1";
+
+/// The non-tensor state, serialised as JSON.
+#[derive(Serialize, Deserialize)]
+struct State {
+    seed: u64,
+    steps: u64,
+    updates: u64,
+    replay_head: usize,
+    replay_len: usize,
+    agent_rng: Pcg64Mcg,
+    explore_rng: Pcg64Mcg,
+    env: Pendulum,
+}
+
+/// Writes `trainer` to `path` atomically.
+pub fn save(trainer: &Trainer, path: &Path) -> Result<()> {
+    let agent = &trainer.agent;
+    let nets = Td3Nets {
+        actor: agent.nets.actor.clone(),
+        critic: agent.nets.critic.clone(),
+        actor_target: agent.nets.actor_target.clone(),
+        critic_target: agent.nets.critic_target.clone(),
+    };
+    let mut store = BurnpackStore::from_bytes(None);
+    nets.save_into(&mut store).context("cannot pack the networks")?;
+    let bytes = |name: &str, b: Bytes| PackTensor::new(name.into(), DType::U8, vec![b.len()], None, b);
+    let r = &trainer.replay;
+    let (o, a, n) = (r.obs_dim(), r.act_dim(), r.len());
+    let floats = |name: &str, v: &[f32], shape: Vec<usize>| {
+        let raw: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        PackTensor::new(name.into(), DType::F32, shape, None, Bytes::from_bytes_vec(raw))
+    };
+    let tensors = vec![
+        bytes("nets", store.get_bytes().context("cannot pack the networks")?),
+        bytes("actor_optim", agent.actor_optim.into_bytes().context("cannot pack the actor's Adam state")?),
+        bytes("critic_optim", agent.critic_optim.into_bytes().context("cannot pack the critics' Adam state")?),
+        floats("replay.obs", &r.obs[..n * o], vec![n, o]),
+        floats("replay.action", &r.action[..n * a], vec![n, a]),
+        floats("replay.reward", &r.reward[..n], vec![n]),
+        floats("replay.next_obs", &r.next_obs[..n * o], vec![n, o]),
+        floats("replay.not_terminated", &r.not_terminated[..n], vec![n]),
+    ];
+    let state = State {
+        seed: trainer.seed,
+        steps: trainer.steps,
+        updates: agent.updates,
+        replay_head: r.head,
+        replay_len: n,
+        agent_rng: agent.rng.clone(),
+        explore_rng: trainer.rng.clone(),
+        env: trainer.env.clone(),
+    };
+    let packed = Writer::new(tensors)
+        .with_metadata("format", FORMAT)
+        .with_metadata("config", &serde_json::to_string(&trainer.cfg)?)
+        .with_metadata("state", &serde_json::to_string(&state)?)
+        .into_bytes()
+        .context("cannot encode the checkpoint")?;
+    write_atomic(path, &packed)
+}
+
+/// Reads a checkpoint written by [`save`]; the run continues on `device`. Every error names
+/// `path`.
+pub fn load(path: &Path, device: &Device) -> Result<Trainer> {
+    read(path, device).with_context(|| format!("cannot resume from checkpoint {}", path.display()))
+}
+
+fn read(path: &Path, device: &Device) -> Result<Trainer> {
+    let raw = std::fs::read(path).context("cannot read the file")?;
+    let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
+    let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
+    if meta("format")? != FORMAT {
+        bail!("format `{}` is not `{FORMAT}`", meta("format")?);
+    }
+    let cfg: TaskConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
+    let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
+    let tensor = |name: &str| reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"));
+
+    let mut trainer = Trainer::new(cfg, state.seed, device)?;
+    let agent = &mut trainer.agent;
+    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(tensor("nets")?)));
+    agent.nets.load_from(&mut store).context("entry `nets` does not fit the configured networks")?;
+    let optim = |name: &str, o: burn::optim::ModuleOptimizer| -> Result<_> {
+        o.from_bytes(Bytes::from_bytes_vec(tensor(name)?)).with_context(|| format!("invalid entry `{name}`"))
+    };
+    agent.actor_optim = optim("actor_optim", agent.actor_optim.clone())?;
+    agent.critic_optim = optim("critic_optim", agent.critic_optim.clone())?;
+    agent.updates = state.updates;
+    agent.rng = state.agent_rng;
+
+    let r = &mut trainer.replay;
+    let (o, a, n) = (r.obs_dim(), r.act_dim(), state.replay_len);
+    if n > r.capacity() || state.replay_head >= r.capacity() {
+        bail!("replay buffer state does not fit its capacity {}", r.capacity());
+    }
+    for (name, dst, len) in [
+        ("replay.obs", &mut r.obs, n * o),
+        ("replay.action", &mut r.action, n * a),
+        ("replay.reward", &mut r.reward, n),
+        ("replay.next_obs", &mut r.next_obs, n * o),
+        ("replay.not_terminated", &mut r.not_terminated, n),
+    ] {
+        let raw = tensor(name)?;
+        if raw.len() != 4 * len {
+            bail!("entry `{name}` holds {} bytes, expected {}", raw.len(), 4 * len);
+        }
+        for (d, c) in dst.iter_mut().zip(raw.chunks_exact(4)) {
+            *d = f32::from_le_bytes(c.try_into().expect("4 bytes"));
+        }
+    }
+    r.head = state.replay_head;
+    r.len = n;
+    trainer.rng = state.explore_rng;
+    trainer.steps = state.steps;
+    if state.env.len() != trainer.cfg.train.envs {
+        bail!("{} envs saved, config says {}", state.env.len(), trainer.cfg.train.envs);
+    }
+    trainer.env = state.env;
+    Ok(trainer)
+}

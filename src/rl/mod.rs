@@ -1,0 +1,33 @@
+//! Reinforcement learning: TD3 over Burn ([`td3`]), its replay buffer ([`replay`]), the
+//! stacked MLPs it is built from ([`mlp`]), Pendulum as a task with a known answer
+//! ([`pendulum`]), the training loop ([`train`]) and its checkpoints ([`checkpoint`]).
+
+pub mod checkpoint;
+pub mod mlp;
+pub mod pendulum;
+pub mod replay;
+pub mod td3;
+pub mod train;
+
+/// Per-dimension bounds of an env's actions; learners act in `[-1, 1]` per dimension.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActionBounds {
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+impl ActionBounds {
+    pub fn new(low: Vec<f32>, high: Vec<f32>) -> Self {
+        assert!(low.len() == high.len() && low.iter().zip(&high).all(|(l, h)| l < h), "action bounds need low < high per dimension");
+        Self { low, high }
+    }
+
+    /// Maps `normalized` `[N, d]` in `[-1, 1]` affinely onto `[low, high]` per dimension.
+    pub fn to_env(&self, normalized: &[f32], out: &mut [f32]) {
+        let d = self.low.len();
+        for (k, (x, y)) in normalized.iter().zip(out.iter_mut()).enumerate() {
+            let (lo, hi) = (self.low[k % d], self.high[k % d]);
+            *y = lo + (x + 1.0) * 0.5 * (hi - lo);
+        }
+    }
+}

@@ -1,0 +1,241 @@
+//! TD3 (Fujimoto, van Hoof, Meger 2018: *Addressing Function Approximation Error in
+//! Actor-Critic Methods*) over Burn, for N envs acting in one forward pass.
+//!
+//! The agent works in a normalised action space `[-1, 1]^act_dim` (the actor ends in `tanh`);
+//! [`super::ActionBounds`] maps to and from each dimension's bounds, so exploration and target
+//! smoothing noise are fractions of each dimension's half-range, as in Stable-Baselines3.
+//!
+//! One gradient update ([`Td3::update`]), top to bottom:
+//! 1. draw a minibatch and the target smoothing noise on the host, upload them as one tensor;
+//! 2. TD target `y = r + γ·(1 − terminated)·min(Q1', Q2')(s', clip(π'(s') + ε, −1, 1))` with
+//!    `ε = clip(N(0, σ̃), −c, c)`, on the plain device (no graph);
+//! 3. both critics in one forward and one backward pass (`k = 2` [`MlpStack`]), loss = the
+//!    sum of their mean squared errors, one Adam step;
+//! 4. every `policy_delay` critic updates: actor loss `−mean Q1(s, π(s))` with the critic's
+//!    parameters detached (no critic gradients computed), one Adam step, then Polyak
+//!    averaging of both target networks.
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor, TensorData, activation};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use super::mlp::MlpStack;
+use super::replay::ReplayBuffer;
+
+/// TD3 hyperparameters. Defaults are Fujimoto et al.'s (the paper's reference code), with
+/// Adam's ε from PyTorch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Td3Config {
+    /// Widths of the hidden layers of the actor and of each critic (ReLU). Default `[256, 256]`.
+    pub hidden: Vec<usize>,
+    /// Adam learning rate of actor and critics. Default `3e-4`.
+    pub learning_rate: f64,
+    /// Adam's ε. Default `1e-8` (PyTorch's; Burn's own default is `1e-5`).
+    pub adam_epsilon: f32,
+    /// Discount factor γ. Default `0.99`.
+    pub gamma: f32,
+    /// Polyak coefficient τ of the target networks, `θ' ← (1 − τ)·θ' + τ·θ`. Default `0.005`.
+    pub tau: f32,
+    /// Transitions per gradient update. Default `256`.
+    pub batch_size: usize,
+    /// Replay buffer capacity, transitions. Default `1_000_000`.
+    pub buffer_size: usize,
+    /// Env transitions collected with uniformly random actions before the first update.
+    /// Default `25_000`.
+    pub learning_starts: usize,
+    /// Gradient updates per collected env transition once learning has started (SB3's
+    /// `gradient_steps / train_freq`). Default `1`.
+    pub updates_per_step: usize,
+    /// Critic updates per actor update and target-network update. Default `2`.
+    pub policy_delay: usize,
+    /// Std of the Gaussian exploration noise, as a fraction of each action dimension's
+    /// half-range. Default `0.1`.
+    pub exploration_noise: f32,
+    /// Std of the target policy smoothing noise, fraction of the half-range. Default `0.2`.
+    pub target_noise: f32,
+    /// Clip of the target policy smoothing noise, fraction of the half-range. Default `0.5`.
+    pub target_noise_clip: f32,
+}
+
+impl Default for Td3Config {
+    fn default() -> Self {
+        Self {
+            hidden: vec![256, 256],
+            learning_rate: 3e-4,
+            adam_epsilon: 1e-8,
+            gamma: 0.99,
+            tau: 0.005,
+            batch_size: 256,
+            buffer_size: 1_000_000,
+            learning_starts: 25_000,
+            updates_per_step: 1,
+            policy_delay: 2,
+            exploration_noise: 0.1,
+            target_noise: 0.2,
+            target_noise_clip: 0.5,
+        }
+    }
+}
+
+impl Td3Config {
+    /// Checks what serde cannot; errors name the field.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        let ensure = |ok: bool, msg: &str| if ok { Ok(()) } else { Err(anyhow::anyhow!("{msg}")) };
+        ensure(!self.hidden.is_empty() && self.hidden.iter().all(|&h| h > 0), "field `td3.hidden` must list at least one positive width")?;
+        ensure(self.learning_rate > 0.0 && self.learning_rate.is_finite(), "field `td3.learning_rate` must be positive")?;
+        ensure(self.adam_epsilon > 0.0, "field `td3.adam_epsilon` must be positive")?;
+        ensure((0.0..=1.0).contains(&self.gamma), "field `td3.gamma` must be in [0, 1]")?;
+        ensure(self.tau > 0.0 && self.tau <= 1.0, "field `td3.tau` must be in (0, 1]")?;
+        ensure(self.batch_size > 0, "field `td3.batch_size` must be >= 1")?;
+        ensure(self.buffer_size > 0, "field `td3.buffer_size` must be >= 1")?;
+        ensure(self.policy_delay > 0, "field `td3.policy_delay` must be >= 1")?;
+        ensure(self.exploration_noise >= 0.0, "field `td3.exploration_noise` must be >= 0")?;
+        ensure(self.target_noise >= 0.0, "field `td3.target_noise` must be >= 0")?;
+        ensure(self.target_noise_clip >= 0.0, "field `td3.target_noise_clip` must be >= 0")
+    }
+}
+
+/// The four networks, as one module so that one burn-store pack holds them all.
+#[derive(Module, Debug)]
+pub struct Td3Nets {
+    /// Policy π, `k = 1`, on the autodiff device.
+    pub actor: MlpStack,
+    /// Twin critic `Q1, Q2`, `k = 2`, on the autodiff device.
+    pub critic: MlpStack,
+    /// Target policy π', plain device.
+    pub actor_target: MlpStack,
+    /// Target critics, plain device.
+    pub critic_target: MlpStack,
+}
+
+pub struct Td3 {
+    pub(crate) cfg: Td3Config,
+    obs_dim: usize,
+    act_dim: usize,
+    /// The plain device; gradients are taken on `device.autodiff()`.
+    device: Device,
+    pub(crate) nets: Td3Nets,
+    pub(crate) actor_optim: ModuleOptimizer,
+    pub(crate) critic_optim: ModuleOptimizer,
+    /// Gradient (critic) updates done so far; the actor updates when this is a multiple of
+    /// `policy_delay`.
+    pub(crate) updates: u64,
+    /// Draws minibatch indices and target smoothing noise.
+    pub(crate) rng: Pcg64Mcg,
+    /// Host staging buffer of one minibatch, `[batch, row_width + act_dim]`, reused.
+    staging: Vec<f32>,
+}
+
+impl Td3 {
+    /// Networks initialised from `seed`, on `device` (a plain device such as `Device::flex()`).
+    pub fn new(cfg: Td3Config, obs_dim: usize, act_dim: usize, device: &Device, seed: u64) -> Self {
+        let device = device.clone().inner();
+        let ad = device.clone().autodiff();
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let sizes = |input: usize, output: usize| [&[input][..], &cfg.hidden, &[output]].concat();
+        let actor = MlpStack::new(1, &sizes(obs_dim, act_dim), &mut rng, &ad);
+        let critic = MlpStack::new(2, &sizes(obs_dim + act_dim, 1), &mut rng, &ad);
+        let nets = Td3Nets { actor_target: actor.valid(), critic_target: critic.valid(), actor, critic };
+        let adam = AdamConfig::new().with_epsilon(cfg.adam_epsilon);
+        Self {
+            obs_dim,
+            act_dim,
+            device,
+            nets,
+            actor_optim: adam.init(),
+            critic_optim: adam.init(),
+            updates: 0,
+            rng,
+            staging: Vec::new(),
+            cfg,
+        }
+    }
+
+    pub fn config(&self) -> &Td3Config {
+        &self.cfg
+    }
+
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// Gradient updates done so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    /// The deterministic policy for N envs in one forward pass: `obs` `[N, obs_dim]` →
+    /// `actions` `[N, act_dim]` in `[-1, 1]`.
+    pub fn act(&self, obs: &[f32], actions: &mut [f32]) {
+        let n = obs.len() / self.obs_dim;
+        let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, self.obs_dim]), &self.device).unsqueeze::<3>();
+        let y = policy(&self.nets.actor.valid(), x).into_data();
+        actions.copy_from_slice(y.as_slice::<f32>().expect("f32 actions"));
+    }
+
+    /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
+    pub fn update(&mut self, replay: &ReplayBuffer) {
+        let (o, a, b) = (self.obs_dim, self.act_dim, self.cfg.batch_size);
+        let row = replay.row_width();
+        let width = row + a;
+
+        // 1. Minibatch rows [obs | action | reward | next_obs | not_terminated | noise], one upload.
+        let (sigma, clip) = (self.cfg.target_noise, self.cfg.target_noise_clip);
+        self.staging.resize(b * width, 0.0);
+        for r in self.staging.chunks_exact_mut(width) {
+            replay.write_row(replay.sample_index(&mut self.rng), &mut r[..row]);
+            for e in &mut r[row..] {
+                let z: f32 = StandardNormal.sample(&mut self.rng);
+                *e = (sigma * z).clamp(-clip, clip);
+            }
+        }
+        let batch = Tensor::<2>::from_data(TensorData::new(self.staging.clone(), [b, width]), &self.device);
+        let col = |start: usize, len: usize| batch.clone().narrow(1, start, len);
+        let (obs, action, reward) = (col(0, o), col(o, a), col(o + a, 1));
+        let (next_obs, not_terminated, noise) = (col(o + a + 1, o), col(2 * o + a + 1, 1), col(row, a));
+
+        // 2. TD target on the plain device: [B, 1].
+        let next_action = (policy(&self.nets.actor_target, next_obs.clone().unsqueeze()) + noise.unsqueeze()).clamp(-1.0, 1.0);
+        let next_q = self.nets.critic_target.forward(Tensor::cat(vec![next_obs.unsqueeze(), next_action], 2));
+        let next_q = next_q.min_dim(0).reshape([b, 1]);
+        let target = reward + not_terminated * next_q.mul_scalar(self.cfg.gamma);
+
+        // 3. Both critics: one forward [2, B, 1], one backward, one Adam step.
+        let obs = Tensor::from_inner(obs).unsqueeze::<3>();
+        let q = self.nets.critic.forward(Tensor::cat(vec![obs.clone(), Tensor::from_inner(action).unsqueeze()], 2));
+        let critic_loss = (q - Tensor::from_inner(target).unsqueeze::<3>()).square().sum().div_scalar(b as f32);
+        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.nets.critic);
+        let lr = self.cfg.learning_rate;
+        self.nets.critic = self.critic_optim.step(lr, self.nets.critic.clone(), grads);
+        self.updates += 1;
+
+        // 4. Delayed policy update and Polyak averaging of the targets.
+        if self.updates % self.cfg.policy_delay as u64 == 0 {
+            let pi = policy(&self.nets.actor, obs.clone());
+            let actor_loss = self.nets.critic.forward_first_detached(Tensor::cat(vec![obs, pi], 2)).mean().neg();
+            let grads = GradientsParams::from_grads(actor_loss.backward(), &self.nets.actor);
+            self.nets.actor = self.actor_optim.step(lr, self.nets.actor.clone(), grads);
+            let tau = self.cfg.tau;
+            self.nets.actor_target.soft_update(&self.nets.actor, tau);
+            self.nets.critic_target.soft_update(&self.nets.critic, tau);
+        }
+    }
+}
+
+/// `tanh` of the actor MLP: `obs` `[1, B, obs_dim]` → actions `[1, B, act_dim]` in `[-1, 1]`.
+fn policy(actor: &MlpStack, obs: Tensor<3>) -> Tensor<3> {
+    activation::tanh(actor.forward(obs))
+}

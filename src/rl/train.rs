@@ -1,0 +1,177 @@
+//! [`Trainer`]: TD3 on a batched [`Pendulum`], the algorithm's outer loop top to bottom.
+//!
+//! Each vec step: all N envs act in one forward pass (uniformly random actions until
+//! `learning_starts` transitions are collected, then the actor plus Gaussian exploration
+//! noise), the N transitions go into replay, and once more than `learning_starts` are
+//! collected, `N · updates_per_step` gradient updates follow (Stable-Baselines3's order).
+//!
+//! Seeds: env `i` is seeded `seed + i`; the networks, minibatches and target noise
+//! `seed + 2³²`; exploration `seed + 2·2³²`; evaluation envs `seed + 3·2³² + i`.
+
+use std::path::Path;
+
+use anyhow::Result;
+use burn::tensor::Device;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use super::ActionBounds;
+use super::pendulum::{self, Pendulum};
+use super::replay::ReplayBuffer;
+use super::td3::{Td3, Td3Config};
+
+/// The embedded defaults of `hrlnav td3 --task pendulum`.
+pub const PENDULUM_TOML: &str = include_str!("../../configs/td3-pendulum.toml");
+
+const SEED_STRIDE: u64 = 1 << 32;
+
+/// A TD3 task's config file: the learner and the loop around it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskConfig {
+    pub td3: Td3Config,
+    pub train: TrainConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Envs acting in one forward pass.
+    pub envs: usize,
+    /// Env transitions to collect in total, all envs together.
+    pub steps: u64,
+    /// Deterministic evaluation episodes after training.
+    pub eval_episodes: usize,
+}
+
+impl TaskConfig {
+    /// The Pendulum defaults, overridden by the TOML file at `path` when given.
+    pub fn load_pendulum(path: Option<&Path>) -> Result<Self> {
+        let cfg: Self = crate::config::load_over_defaults(PENDULUM_TOML, path)?;
+        let origin = path.map_or("<embedded defaults>".into(), |p| p.display().to_string());
+        cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.td3.validate()?;
+        anyhow::ensure!(self.train.envs > 0, "field `train.envs` must be >= 1");
+        anyhow::ensure!(self.train.eval_episodes > 0, "field `train.eval_episodes` must be >= 1");
+        Ok(())
+    }
+}
+
+pub struct Trainer {
+    pub(crate) cfg: TaskConfig,
+    pub(crate) seed: u64,
+    pub(crate) env: Pendulum,
+    pub(crate) replay: ReplayBuffer,
+    pub(crate) agent: Td3,
+    /// Draws the random warm-up actions and the exploration noise.
+    pub(crate) rng: Pcg64Mcg,
+    /// Env transitions collected so far, all envs together.
+    pub(crate) steps: u64,
+    bounds: ActionBounds,
+}
+
+impl Trainer {
+    /// A fresh run on `device` (a plain device such as `Device::flex()`).
+    pub fn new(cfg: TaskConfig, seed: u64, device: &Device) -> Result<Self> {
+        cfg.validate()?;
+        let agent = Td3::new(cfg.td3.clone(), pendulum::OBS_DIM, pendulum::ACT_DIM, device, seed.wrapping_add(SEED_STRIDE));
+        Ok(Self {
+            env: Pendulum::new(cfg.train.envs, seed),
+            replay: ReplayBuffer::new(cfg.td3.buffer_size, pendulum::OBS_DIM, pendulum::ACT_DIM),
+            agent,
+            rng: Pcg64Mcg::seed_from_u64(seed.wrapping_add(2 * SEED_STRIDE)),
+            steps: 0,
+            bounds: pendulum_bounds(),
+            seed,
+            cfg,
+        })
+    }
+
+    pub fn config(&self) -> &TaskConfig {
+        &self.cfg
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Env transitions collected so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn agent(&self) -> &Td3 {
+        &self.agent
+    }
+
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+
+    /// Collects and learns until at least `until` env transitions are collected.
+    pub fn train(&mut self, until: u64) {
+        let cfg = &self.cfg.td3;
+        let (n, a) = (self.env.len(), pendulum::ACT_DIM);
+        let noise = Normal::new(0.0, cfg.exploration_noise).expect("validated noise std");
+        let mut actions = vec![0.0f32; n * a];
+        let mut torques = vec![0.0f32; n * a];
+        while self.steps < until {
+            let obs = self.env.obs().to_vec();
+            if self.steps < cfg.learning_starts as u64 {
+                actions.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
+            } else {
+                self.agent.act(&obs, &mut actions);
+                actions.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
+            }
+            self.bounds.to_env(&actions, &mut torques);
+            let out = self.env.step(&torques);
+            self.replay.push(&obs, &actions, out.reward, out.next_obs, out.terminated);
+            self.steps += n as u64;
+            if self.steps > cfg.learning_starts as u64 {
+                for _ in 0..n * cfg.updates_per_step {
+                    self.agent.update(&self.replay);
+                }
+            }
+        }
+    }
+
+    /// Mean return of `episodes` deterministic episodes on fresh envs (all in one batch).
+    pub fn evaluate(&self, episodes: usize) -> EvalResult {
+        let mut env = Pendulum::new(episodes, self.seed.wrapping_add(3 * SEED_STRIDE));
+        let a = pendulum::ACT_DIM;
+        let (mut actions, mut torques) = (vec![0.0f32; episodes * a], vec![0.0f32; episodes * a]);
+        let mut returns: Vec<Option<f64>> = vec![None; episodes];
+        while returns.iter().any(Option::is_none) {
+            self.agent.act(env.obs(), &mut actions);
+            self.bounds.to_env(&actions, &mut torques);
+            let out = env.step(&torques);
+            for (r, done) in returns.iter_mut().zip(out.episode_return) {
+                if r.is_none() {
+                    *r = *done;
+                }
+            }
+        }
+        let returns: Vec<f64> = returns.into_iter().flatten().collect();
+        let mean = returns.iter().sum::<f64>() / episodes as f64;
+        let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / episodes as f64).sqrt();
+        EvalResult { mean_return: mean, std_return: std }
+    }
+}
+
+/// Returns of deterministic evaluation episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EvalResult {
+    pub mean_return: f64,
+    /// Population standard deviation (as Stable-Baselines3's `evaluate_policy`).
+    pub std_return: f64,
+}
+
+fn pendulum_bounds() -> ActionBounds {
+    ActionBounds::new(vec![-pendulum::MAX_TORQUE as f32], vec![pendulum::MAX_TORQUE as f32])
+}
