@@ -9,6 +9,27 @@ pub mod replay;
 pub mod td3;
 pub mod train;
 
+/// Treats subnormal floats as zero (x86 FTZ and DAZ) on this thread and on every thread of
+/// rayon's global pool, where flex runs its matmuls. Adam's second moments and small
+/// gradients drift into the subnormal range, where each operation costs ~100× more; XLA on
+/// the CPU makes the same choice. [`td3::Td3::new`] calls it, so training, tests and benches
+/// agree bit for bit. A no-op elsewhere than on x86-64.
+pub fn flush_subnormals() {
+    #[cfg(target_arch = "x86_64")]
+    fn set() {
+        // SAFETY: only sets the FTZ (bit 15) and DAZ (bit 6) flags of this thread's MXCSR.
+        #[allow(deprecated)]
+        unsafe {
+            use std::arch::x86_64::{_mm_getcsr, _mm_setcsr};
+            _mm_setcsr(_mm_getcsr() | 0x8040);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    fn set() {}
+    set();
+    rayon::broadcast(|_| set());
+}
+
 /// Per-dimension bounds of an env's actions; learners act in `[-1, 1]` per dimension.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActionBounds {

@@ -133,7 +133,9 @@ pub struct Td3 {
 
 impl Td3 {
     /// Networks initialised from `seed`, on `device` (a plain device such as `Device::flex()`).
+    /// Also turns on [`super::flush_subnormals`].
     pub fn new(cfg: Td3Config, obs_dim: usize, act_dim: usize, device: &Device, seed: u64) -> Self {
+        super::flush_subnormals();
         let device = device.clone().inner();
         let ad = device.clone().autodiff();
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
