@@ -65,6 +65,17 @@ impl MlpStack {
         })
     }
 
+    /// All parameters copied to the host, layer by layer, weight before bias.
+    pub fn values(&self) -> Vec<f32> {
+        let mut out = Vec::new();
+        for layer in &self.layers {
+            for p in [&layer.weight, &layer.bias] {
+                out.extend_from_slice(p.val().into_data().as_slice::<f32>().expect("f32 parameters"));
+            }
+        }
+        out
+    }
+
     /// Polyak averaging of a target network (plain device, see [`Module::valid`]) towards
     /// `online` (autodiff device): `θ ← (1 − τ)·θ + τ·θ_online`, keeping parameter ids.
     pub fn soft_update(&mut self, online: &MlpStack, tau: f32) {

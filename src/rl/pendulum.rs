@@ -103,6 +103,14 @@ impl Pendulum {
         &self.out.obs
     }
 
+    /// Puts env `i` at angle `theta` (rad) and angular velocity `theta_dot` (rad/s), as
+    /// Gymnasium's `env.unwrapped.state = [θ, θ̇]`; its step count and return are kept.
+    pub fn set_state(&mut self, i: usize, theta: f64, theta_dot: f64) {
+        self.theta[i] = theta;
+        self.theta_dot[i] = theta_dot;
+        write_obs_row(&mut self.out.obs[i * OBS_DIM..(i + 1) * OBS_DIM], theta, theta_dot);
+    }
+
     /// Angle and angular velocity of env `i`.
     pub fn state(&self, i: usize) -> (f64, f64) {
         (self.theta[i], self.theta_dot[i])

@@ -9,6 +9,7 @@
 use rand::Rng;
 use rand_pcg::Pcg64Mcg;
 
+#[derive(Debug, Clone, PartialEq)]
 pub struct ReplayBuffer {
     obs_dim: usize,
     act_dim: usize,

@@ -188,6 +188,22 @@ impl Td3 {
         actions.copy_from_slice(y.as_slice::<f32>().expect("f32 actions"));
     }
 
+    /// Both critics' values for N pairs: `obs` `[N, obs_dim]`, `actions` `[N, act_dim]` in
+    /// `[-1, 1]` → `[2, N]` (`Q1` row, then `Q2`).
+    pub fn critic_values(&self, obs: &[f32], actions: &[f32]) -> Vec<f32> {
+        let n = obs.len() / self.obs_dim;
+        let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, self.obs_dim]), &self.device);
+        let a = Tensor::<2>::from_data(TensorData::new(actions.to_vec(), [n, self.act_dim]), &self.device);
+        let q = self.nets.critic.valid().forward(Tensor::cat(vec![x, a], 1).unsqueeze());
+        q.into_data().to_vec::<f32>().expect("f32 values")
+    }
+
+    /// Every parameter of the actor, the critics and both targets, copied to the host.
+    pub fn parameters(&self) -> Vec<f32> {
+        let n = &self.nets;
+        [&n.actor, &n.critic, &n.actor_target, &n.critic_target].iter().flat_map(|m| m.values()).collect()
+    }
+
     /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
     pub fn update(&mut self, replay: &ReplayBuffer) {
         let (o, a, b) = (self.obs_dim, self.act_dim, self.cfg.batch_size);

@@ -1,0 +1,76 @@
+//! TD3 learns Pendulum far above a random policy, bootstraps through truncated but not
+//! through terminated transitions, is deterministic for a seed, and acts for N envs in one
+//! forward pass exactly as it does for each alone.
+
+use burn::tensor::Device;
+use hrlnav::rl::replay::ReplayBuffer;
+use hrlnav::rl::td3::{Td3, Td3Config};
+use hrlnav::rl::train::{TaskConfig, Trainer};
+
+/// The zoo's Pendulum settings, shortened: 64-64 nets, learning from 1,000 steps on.
+fn short_pendulum() -> TaskConfig {
+    let mut cfg = TaskConfig::load_pendulum(None).unwrap();
+    cfg.td3.hidden = vec![64, 64];
+    cfg.td3.learning_starts = 1000;
+    cfg
+}
+
+#[test]
+fn learns_pendulum_far_above_a_random_policy() {
+    let mut trainer = Trainer::new(short_pendulum(), 0, &Device::flex()).unwrap();
+    let untrained = trainer.evaluate(10).mean_return;
+    trainer.train(7000);
+    let trained = trainer.evaluate(10).mean_return;
+    // A random or untrained policy scores about −1200; swinging up and holding, above −200.
+    assert!(untrained < -900.0, "untrained policy already scores {untrained}");
+    assert!(trained > -500.0, "after 6,000 updates the return is {trained} (untrained {untrained})");
+}
+
+/// One state, one action, reward 1, `next_obs == obs`, γ = 0.5: the fixed point of the TD
+/// target is Q = 1 when every transition terminated and 1 / (1 − γ) = 2 when none did.
+#[test]
+fn terminated_stops_bootstrapping_and_truncated_does_not() {
+    let cfg = Td3Config { hidden: vec![32, 32], gamma: 0.5, learning_rate: 3e-3, batch_size: 32, tau: 0.05, ..Td3Config::default() };
+    let (obs, action) = ([0.3f32, -0.2, 0.5], [0.1f32]);
+    for (terminated, expected) in [(true, 1.0f32), (false, 2.0)] {
+        let mut replay = ReplayBuffer::new(64, 3, 1);
+        for _ in 0..64 {
+            replay.push(&obs, &action, &[1.0], &obs, &[terminated]);
+        }
+        let mut agent = Td3::new(cfg.clone(), 3, 1, &Device::flex(), 1);
+        for _ in 0..1500 {
+            agent.update(&replay);
+        }
+        for q in agent.critic_values(&obs, &action) {
+            assert!((q - expected).abs() < 0.1, "terminated = {terminated}: Q = {q}, expected {expected}");
+        }
+    }
+}
+
+#[test]
+fn a_seed_fixes_the_whole_run() {
+    let mut cfg = short_pendulum();
+    cfg.td3.learning_starts = 100;
+    cfg.train.envs = 3;
+    let run = |seed| {
+        let mut t = Trainer::new(cfg.clone(), seed, &Device::flex()).unwrap();
+        t.train(400);
+        (t.agent().parameters(), t.replay().clone())
+    };
+    let (a, b, c) = (run(5), run(5), run(6));
+    assert!(a == b, "same seed, same parameters and replay");
+    assert_ne!(a.0, c.0, "another seed, other parameters");
+}
+
+#[test]
+fn n_envs_act_in_one_pass_as_each_would_alone() {
+    let agent = Td3::new(Td3Config { hidden: vec![64, 64], ..Td3Config::default() }, 3, 1, &Device::flex(), 2);
+    let obs: Vec<f32> = (0..15).map(|k| (k as f32 * 0.37).sin()).collect();
+    let mut batched = vec![0.0; 5];
+    agent.act(&obs, &mut batched);
+    for (i, &a) in batched.iter().enumerate() {
+        let mut alone = [0.0];
+        agent.act(&obs[3 * i..3 * i + 3], &mut alone);
+        assert!((a - alone[0]).abs() < 1e-6 && (-1.0..=1.0).contains(&a), "env {i}: {a} batched, {} alone", alone[0]);
+    }
+}
