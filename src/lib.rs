@@ -12,5 +12,6 @@ pub mod eval;
 pub mod fsutil;
 pub mod gpu;
 pub mod render;
+pub mod rl;
 pub mod sim;
 pub mod world;
