@@ -118,3 +118,34 @@ fn a_config_file_overrides_only_what_it_names() {
     let v = json(&hrlnav(&["bench", "--config", file.to_str().unwrap(), "--envs", "4", "--steps", "2", "--json"]));
     assert_eq!((v["beams"].as_u64(), v["near_grid"].as_u64(), v["far_grid"].as_u64()), (Some(90), Some(16), Some(64)));
 }
+
+#[test]
+fn td3_trains_checkpoints_and_resumes() {
+    let dir = scratch("td3");
+    let cfg = dir.join("small.toml");
+    std::fs::write(&cfg, "[td3]\nhidden = [16, 16]\nlearning_starts = 100\nbatch_size = 32\n[train]\neval_episodes = 2\n").unwrap();
+    let ckpt = dir.join("run.bpk");
+    let (cfg_s, ckpt_s) = (cfg.to_str().unwrap(), ckpt.to_str().unwrap());
+    let v = json(&hrlnav(&["td3", "--task", "pendulum", "--config", cfg_s, "--steps", "300", "--seed", "4", "--checkpoint", ckpt_s, "--json"]));
+    for key in ["task", "steps", "seed", "mean_return", "wall_s", "updates_per_sec"] {
+        assert!(v.get(key).is_some(), "missing `{key}` in {v}");
+    }
+    assert_eq!((v["task"].as_str(), v["steps"].as_u64(), v["seed"].as_u64(), v["updates"].as_u64()), (Some("pendulum"), Some(300), Some(4), Some(200)));
+    assert!(v["mean_return"].as_f64().unwrap() < 0.0 && v["updates_per_sec"].as_f64().unwrap() > 0.0);
+    let r = json(&hrlnav(&["td3", "--task", "pendulum", "--resume", ckpt_s, "--steps", "400", "--json"]));
+    assert_eq!((r["steps"].as_u64(), r["steps_this_run"].as_u64(), r["seed"].as_u64(), r["updates"].as_u64()), (Some(400), Some(100), Some(4), Some(100)));
+}
+
+#[test]
+fn td3_bad_config_or_missing_checkpoint_is_a_clear_error() {
+    let dir = scratch("td3-bad");
+    let cfg = dir.join("bad.toml");
+    std::fs::write(&cfg, "[td3]\nlearning_rat = 0.1\n").unwrap();
+    let out = hrlnav(&["td3", "--task", "pendulum", "--config", cfg.to_str().unwrap(), "--steps", "10"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("bad.toml") && err.contains("learning_rat"), "{err}");
+    let missing = dir.join("none.bpk");
+    let out = hrlnav(&["td3", "--task", "pendulum", "--resume", missing.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("none.bpk"), "{err}");
+}

@@ -26,22 +26,25 @@ fn learns_pendulum_far_above_a_random_policy() {
     assert!(trained > -500.0, "after 6,000 updates the return is {trained} (untrained {untrained})");
 }
 
-/// One state, one action, reward 1, `next_obs == obs`, γ = 0.5: the fixed point of the TD
-/// target is Q = 1 when every transition terminated and 1 / (1 − γ) = 2 when none did.
+/// One state, reward 1 whatever the action (actions spread over `[-1, 1]`), `next_obs ==
+/// obs`, γ = 0.5: the fixed point of the TD target is Q = 1 everywhere when every transition
+/// terminated, and 1 / (1 − γ) = 2 when none did (as after a truncation).
 #[test]
 fn terminated_stops_bootstrapping_and_truncated_does_not() {
-    let cfg = Td3Config { hidden: vec![32, 32], gamma: 0.5, learning_rate: 3e-3, batch_size: 32, tau: 0.05, ..Td3Config::default() };
-    let (obs, action) = ([0.3f32, -0.2, 0.5], [0.1f32]);
+    let cfg = Td3Config { hidden: vec![32, 32], gamma: 0.5, learning_rate: 3e-3, batch_size: 64, tau: 0.05, ..Td3Config::default() };
+    let obs = [0.3f32, -0.2, 0.5];
+    let actions: Vec<f32> = (0..64).map(|k| -1.0 + 2.0 * k as f32 / 63.0).collect();
     for (terminated, expected) in [(true, 1.0f32), (false, 2.0)] {
         let mut replay = ReplayBuffer::new(64, 3, 1);
-        for _ in 0..64 {
-            replay.push(&obs, &action, &[1.0], &obs, &[terminated]);
+        for a in &actions {
+            replay.push(&obs, &[*a], &[1.0], &obs, &[terminated]);
         }
         let mut agent = Td3::new(cfg.clone(), 3, 1, &Device::flex(), 1);
         for _ in 0..1500 {
             agent.update(&replay);
         }
-        for q in agent.critic_values(&obs, &action) {
+        let probe = [-0.8f32, 0.0, 0.6];
+        for q in agent.critic_values(&obs.repeat(3), &probe) {
             assert!((q - expected).abs() < 0.1, "terminated = {terminated}: Q = {q}, expected {expected}");
         }
     }
