@@ -122,6 +122,11 @@ enum Command {
         checkpoint: Option<PathBuf>,
         #[arg(long, requires = "checkpoint")]
         checkpoint_every: Option<u64>,
+        /// Threads of the learner (flex's matmuls). One is the default: at these sizes the
+        /// second core costs more in synchronisation than it gives (measured on 2 cores:
+        /// 86.8 updates/s with 1 thread, 61.5 with 2, 400-300 nets).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
         /// One JSON line instead of a table.
         #[arg(long)]
         json: bool,
@@ -206,7 +211,9 @@ fn run(cli: Cli) -> Result<()> {
                 i.path_length
             );
         }
-        Command::Td3 { task: Task::Pendulum, config, steps, seed, resume, checkpoint, checkpoint_every, json } => {
+        Command::Td3 { task: Task::Pendulum, config, steps, seed, resume, checkpoint, checkpoint_every, threads, json } => {
+            // Nothing has used rayon yet in this process, so its global pool is still unbuilt.
+            rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build_global()?;
             let device = burn::tensor::Device::flex();
             let mut trainer = match &resume {
                 Some(path) => crate::rl::checkpoint::load(path, &device)?,
