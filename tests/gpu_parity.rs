@@ -73,9 +73,21 @@ fn sensors(cfg: &Config, ctx: GpuContext) -> (CpuSensor, GpuSensor) {
     (CpuSensor::new(spec.clone()), GpuSensor::new(spec, ctx, GridReadback::Host).unwrap())
 }
 
+type Pair = (CpuSensor, GpuSensor);
+
+/// Both backends with `worlds` uploaded and all rows sensed once, and their observations.
+fn first_sense(cfg: &Config, ctx: GpuContext, worlds: &[World], states: &[RobotState]) -> (Pair, (Observations, Observations)) {
+    let mut pair = sensors(cfg, ctx);
+    let spec = pair.0.spec().clone();
+    let mut obs = (Observations::new(worlds.len(), &spec), Observations::new(worlds.len(), &spec));
+    pair.1.worlds_changed(worlds, Rows::All).unwrap();
+    sense_both(&mut pair, worlds, states, Rows::All, &mut obs);
+    (pair, obs)
+}
+
 /// Both backends sense `rows` of the same worlds and states into their own observations.
 fn sense_both(
-    (cpu, gpu): &mut (CpuSensor, GpuSensor),
+    (cpu, gpu): &mut Pair,
     worlds: &[World],
     states: &[RobotState],
     rows: Rows,
@@ -89,7 +101,6 @@ fn sense_both(
 fn gpu_scans_and_grids_match_the_cpu_reference_on_random_worlds() {
     let Some(ctx) = gpu_or_skip("gpu_scans_and_grids_match_the_cpu_reference_on_random_worlds") else { return };
     let cfg = Config::default();
-    let mut pair = sensors(&cfg, ctx);
     let mut rng = rng(7);
     let (mut worlds, mut states) = (Vec::new(), Vec::new());
     for kind in KINDS {
@@ -101,10 +112,7 @@ fn gpu_scans_and_grids_match_the_cpu_reference_on_random_worlds() {
             }
         }
     }
-    let spec = pair.0.spec().clone();
-    let mut obs = (Observations::new(worlds.len(), &spec), Observations::new(worlds.len(), &spec));
-    pair.1.worlds_changed(&worlds, Rows::All).unwrap();
-    sense_both(&mut pair, &worlds, &states, Rows::All, &mut obs);
+    let (_, obs) = first_sense(&cfg, ctx, &worlds, &states);
     let targets = obs.0.hits.iter().filter(|&&h| h == 2).count();
     assert!(targets > 1000, "the pole must be seen often enough to compare its class ({targets})");
     let mut agreement = Agreement::default();
@@ -116,14 +124,11 @@ fn gpu_scans_and_grids_match_the_cpu_reference_on_random_worlds() {
 fn gpu_partial_sensing_updates_only_the_selected_rows() {
     let Some(ctx) = gpu_or_skip("gpu_partial_sensing_updates_only_the_selected_rows") else { return };
     let cfg = Config::default();
-    let mut pair = sensors(&cfg, ctx);
     let mut rng = rng(8);
     let worlds: Vec<World> = (0..40).map(|s| world(&cfg, WorldKind::Rooms, 100 + s)).collect();
     let mut states: Vec<RobotState> = worlds.iter().map(|w| random_pose(w, &cfg, &mut rng)).collect();
+    let (mut pair, mut obs) = first_sense(&cfg, ctx, &worlds, &states);
     let spec = pair.0.spec().clone();
-    let mut obs = (Observations::new(40, &spec), Observations::new(40, &spec));
-    pair.1.worlds_changed(&worlds, Rows::All).unwrap();
-    sense_both(&mut pair, &worlds, &states, Rows::All, &mut obs);
     let before = obs.1.clone();
     let mask: Vec<bool> = (0..40).map(|i| i % 3 == 1).collect();
     for (i, s) in states.iter_mut().enumerate() {
@@ -144,15 +149,11 @@ fn gpu_partial_sensing_updates_only_the_selected_rows() {
 fn gpu_world_slots_grow_when_a_reset_brings_a_larger_world() {
     let Some(ctx) = gpu_or_skip("gpu_world_slots_grow_when_a_reset_brings_a_larger_world") else { return };
     let cfg = Config::default();
-    let mut pair = sensors(&cfg, ctx);
     let mut rng = rng(9);
     let small = box_world(3.0, 2.0, &[], Vec2::new(1.0, 1.0), Vec2::new(2.5, 1.5));
     let mut worlds = vec![small; 8];
     let mut states: Vec<RobotState> = worlds.iter().map(|w| random_pose(w, &cfg, &mut rng)).collect();
-    let spec = pair.0.spec().clone();
-    let mut obs = (Observations::new(8, &spec), Observations::new(8, &spec));
-    pair.1.worlds_changed(&worlds, Rows::All).unwrap();
-    sense_both(&mut pair, &worlds, &states, Rows::All, &mut obs);
+    let (mut pair, mut obs) = first_sense(&cfg, ctx, &worlds, &states);
     // A maze has many times the segments of a bare box: its slot cannot hold it.
     let mut mask = vec![false; 8];
     for i in [2, 5] {
