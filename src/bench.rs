@@ -1,7 +1,7 @@
 //! The honest env-steps-per-second benchmark behind `hrlnav bench`: random actions, full
 //! steps (kinematics, lidar, far and near grids, autoreset), after a short warm-up.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use serde::Serialize;
@@ -10,6 +10,7 @@ use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
 use crate::gpu::AdapterReport;
 use crate::sim::{Action, VecEnv};
+use crate::vae::{GridEncoder, GridKind};
 
 /// Untimed steps before measuring (first-touch allocations, caches, thread pool).
 const WARMUP_STEPS: usize = 5;
@@ -40,10 +41,25 @@ pub struct BenchReport {
     pub adapter: Option<AdapterReport>,
     /// Whether scans and grids were copied to host memory every step.
     pub host_observations: bool,
+    /// With an encoder: its grid, seconds spent encoding every env's grid after every step
+    /// (included in `wall_s`), and its rate next to the simulator's alone.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub encoder: Option<EncoderTiming>,
 }
 
-/// Steps `env` `steps` times with a seeded random walker and reports the rate.
-pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64, host_observations: bool) -> Result<BenchReport> {
+#[derive(Debug, Clone, Serialize)]
+pub struct EncoderTiming {
+    pub grid: &'static str,
+    pub latent: usize,
+    pub encode_s: f64,
+    pub encoded_grids_per_sec: f64,
+    /// Env steps per second of the simulator alone (`wall_s − encode_s`).
+    pub sim_env_steps_per_sec: f64,
+}
+
+/// Steps `env` `steps` times with a seeded random walker and reports the rate; with
+/// `encoder`, also encodes every env's grid after every step, as the agents do.
+pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64, host_observations: bool, encoder: Option<&GridEncoder>) -> Result<BenchReport> {
     let n = env.len();
     let mut policy = RandomWalker::new(env.robot(), seed);
     let mut actions = vec![Action::default(); n];
@@ -54,10 +70,20 @@ pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64, host_obser
     }
     env.take_timing();
     let mut episodes = 0;
+    let mut encode = Duration::ZERO;
     let t0 = Instant::now();
     for _ in 0..steps {
         policy.act(env.obs(), &mut actions);
         episodes += env.step(&actions)?.final_obs.env.len();
+        if let Some(e) = encoder {
+            let t = Instant::now();
+            let obs = env.obs();
+            std::hint::black_box(e.encode(match e.grid {
+                GridKind::Far => &obs.far,
+                GridKind::Near => &obs.near,
+            }));
+            encode += t.elapsed();
+        }
     }
     let wall = t0.elapsed().as_secs_f64();
     let t = env.take_timing();
@@ -83,16 +109,30 @@ pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64, host_obser
         reset_s: t.reset.as_secs_f64(),
         adapter: env.adapter(),
         host_observations,
+        encoder: encoder.map(|e| EncoderTiming {
+            grid: e.grid.name(),
+            latent: e.latent(),
+            encode_s: encode.as_secs_f64(),
+            encoded_grids_per_sec: env_steps / encode.as_secs_f64(),
+            sim_env_steps_per_sec: env_steps / (wall - encode.as_secs_f64()),
+        }),
     })
 }
 
 impl BenchReport {
     pub fn table(&self) -> String {
         let pct = |s: f64| 100.0 * s / self.wall_s;
-        format!(
+        let mut t = format!(
             "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\n  raycast      {:.1}%\n  grids        {:.1}%\n  readback     {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
             self.backend, self.env, self.envs, self.steps, self.beams, self.far_grid, self.near_grid,
             self.env_steps_per_sec, self.rays_per_sec, pct(self.kinematics_s), pct(self.raycast_s), pct(self.grids_s), pct(self.readback_s), pct(self.reset_s), self.episodes
-        )
+        );
+        if let Some(e) = &self.encoder {
+            t += &format!(
+                "\n  encode       {:.1}%  ({} encoder, latent {}: {:.0} grids/s; simulator alone {:.0} env steps/s)",
+                pct(e.encode_s), e.grid, e.latent, e.encoded_grids_per_sec, e.sim_env_steps_per_sec
+            );
+        }
+        t
     }
 }

@@ -14,6 +14,10 @@ use crate::eval::{RecordedEpisode, Summary, run_trials};
 use crate::render::{EpisodePicture, GridPanels, save_episode};
 use crate::rl::train::{TaskConfig, Trainer};
 use crate::sim::VecEnv;
+use crate::sim::sensor::GRID_CHANNELS;
+use crate::vae::data::{CollectSettings, GridSet};
+use crate::vae::train::{VaeTrainConfig, VaeTrainer};
+use crate::vae::{GridKind, TrainedVae};
 
 #[derive(Parser)]
 #[command(name = "hrlnav", version, about = "Sensor-based navigation with hierarchical RL: batched lidar simulator and agents")]
@@ -64,6 +68,10 @@ enum Command {
         /// device, instead of copying them into host observations.
         #[arg(long)]
         device_grids: bool,
+        /// Also encode every env's grid after every step with this grid's shipped VAE
+        /// encoder (on the CPU), and report its share.
+        #[arg(long, value_enum)]
+        encoder: Option<GridKind>,
         /// One JSON line instead of a table.
         #[arg(long)]
         json: bool,
@@ -100,6 +108,68 @@ enum Command {
         /// Draw the far and near grids of the last step beside the map.
         #[arg(long)]
         grids: bool,
+    },
+    /// Records far and near grids from random-walker rollouts, for `train-vae`.
+    CollectGrids {
+        /// Simulator config (worlds, lidar, grids) overriding the embedded defaults.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// World families, comma-separated; samples are split evenly over them.
+        #[arg(long, value_delimiter = ',', default_value = "rooms,mazes")]
+        env: Vec<WorldKind>,
+        #[arg(long, default_value_t = 40_000)]
+        samples: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Folder to write `grids.bpk` into.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Trains the VAE of one grid on collected grids; the run folder gets the weights
+    /// (`vae.bpk`), a checkpoint, `metrics.csv` and `loss.png`, after every epoch.
+    TrainVae {
+        #[arg(long, value_enum)]
+        grid: GridKind,
+        /// Folder written by `collect-grids`.
+        #[arg(long)]
+        data: PathBuf,
+        /// Run folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// TOML file overriding any subset of configs/vae-<grid>.toml.
+        #[arg(long, conflicts_with = "resume")]
+        config: Option<PathBuf>,
+        /// Continue the run in `--out` from its checkpoint (its config applies).
+        #[arg(long)]
+        resume: bool,
+        /// Total epochs, overriding `train.epochs` (also when resuming).
+        #[arg(long)]
+        epochs: Option<usize>,
+    },
+    /// Reconstruction quality of a VAE on grids from worlds not seen in training.
+    VaeEval {
+        #[arg(long, value_enum)]
+        grid: GridKind,
+        /// Weights file (`vae.bpk` of a train-vae run); defaults to the shipped weights.
+        #[arg(long)]
+        weights: Option<PathBuf>,
+        /// Grids from `collect-grids`; by default, fresh ones from `--seed` in both families.
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Simulator config for fresh grids.
+        #[arg(long, conflicts_with = "data")]
+        config: Option<PathBuf>,
+        /// Fresh grids to collect.
+        #[arg(long, default_value_t = 4000, conflicts_with = "data")]
+        samples: usize,
+        /// Seed of the fresh grids' worlds; far from the training data's seeds.
+        #[arg(long, default_value_t = 1_000_000, conflicts_with = "data")]
+        seed: u64,
+        /// Draw 16 inputs beside their reconstructions into this PNG.
+        #[arg(long)]
+        png: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
     },
     /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
     Td3 {
@@ -165,11 +235,13 @@ fn make_env(s: &Setup, n: u32, readback: GridReadback) -> Result<VecEnv> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Bench { common, envs, steps, seed, device_grids, json } => {
+        Command::Bench { common, envs, steps, seed, device_grids, encoder, json } => {
             let s = setup(&common)?;
+            anyhow::ensure!(!(device_grids && encoder.is_some()), "--encoder reads host grids; leave out --device-grids");
+            let encoder = encoder.map(|g| crate::vae::GridEncoder::shipped(g, &burn::tensor::Device::flex())).transpose()?;
             let mut env = make_env(&s, envs.unwrap_or(s.cfg.bench.envs), if device_grids { GridReadback::Device } else { GridReadback::Host })?;
             let steps = steps.unwrap_or(s.cfg.bench.steps) as usize;
-            let report = crate::bench::run(&mut env, s.kind.name(), steps, seed.unwrap_or(s.cfg.bench.seed), !device_grids)?;
+            let report = crate::bench::run(&mut env, s.kind.name(), steps, seed.unwrap_or(s.cfg.bench.seed), !device_grids, encoder.as_ref())?;
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {
@@ -210,6 +282,73 @@ fn run(cli: Cli) -> Result<()> {
                 i.steps,
                 i.path_length
             );
+        }
+        Command::CollectGrids { config, env, samples, seed, out } => {
+            let cfg = Config::load(config.as_deref())?;
+            anyhow::ensure!(samples > 0, "--samples must be at least 1");
+            let bar = progress(samples as u64, "grids");
+            let set = crate::vae::data::collect(&cfg, &env, samples, seed, &CollectSettings::default(), |n| bar.set_position(n as u64))?;
+            bar.finish_and_clear();
+            set.save(&out)?;
+            let i = &set.info;
+            println!("{}: {} grids ({}), target in the far grid in {:.1} %, in the near grid in {:.1} %", GridSet::path(&out).display(), i.samples, env.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "), 100.0 * i.target_in_far, 100.0 * i.target_in_near);
+        }
+        Command::TrainVae { grid, data, out, config, resume, epochs } => {
+            let device = burn::tensor::Device::flex();
+            let set = GridSet::load(&data)?;
+            let mut trainer = if resume { VaeTrainer::resume(&out, &device)? } else { VaeTrainer::new(VaeTrainConfig::load(grid, config.as_deref())?, &set, &device)? };
+            anyhow::ensure!(trainer.cfg.grid == grid, "the run in {} trains the {} VAE, not the {} one", out.display(), trainer.cfg.grid.name(), grid.name());
+            let total = epochs.unwrap_or(trainer.cfg.train.epochs);
+            let per_epoch = trainer.split(&set).0.len() as u64;
+            while trainer.epoch < total {
+                let bar = progress(per_epoch, &format!("grids, epoch {}/{total}", trainer.epoch + 1));
+                let log = trainer.train_epoch(&set, |n| bar.set_position(n as u64))?.clone();
+                bar.finish_and_clear();
+                trainer.save(&out)?;
+                let v = &log.validation;
+                println!(
+                    "epoch {:>3}: train recon {:.2} kl {:.2} | validation recon {:.2} kl {:.2}, occupied IoU {:.3}, target recall {:.3} (precision {:.3}) | {:.0} grids/s",
+                    log.epoch, log.train_recon, log.train_kl, v.recon_loss, v.kl, v.occupied_iou, v.target_recall, v.target_precision, log.grids_per_sec
+                );
+            }
+            println!("{}: weights after {} epochs", out.join("vae.bpk").display(), trainer.epoch);
+        }
+        Command::VaeEval { grid, weights, data, config, samples, seed, png, json } => {
+            let device = burn::tensor::Device::flex();
+            let trained = match &weights {
+                Some(path) => TrainedVae::load(path, &device)?,
+                None => TrainedVae::shipped(grid, &device)?,
+            };
+            anyhow::ensure!(trained.grid == grid, "the weights are of the {} VAE, not the {} one", trained.grid.name(), grid.name());
+            let set = match &data {
+                Some(dir) => GridSet::load(dir)?,
+                None => {
+                    anyhow::ensure!(samples > 0, "--samples must be at least 1");
+                    crate::vae::data::collect(&Config::load(config.as_deref())?, &[WorldKind::Rooms, WorldKind::Mazes], samples, seed, &CollectSettings::default(), |_| {})?
+                }
+            };
+            anyhow::ensure!(set.size(grid) == trained.config.size, "the data's {} grids are {} cells wide, the VAE's {}", grid.name(), set.size(grid), trained.config.size);
+            let grids = set.batch(grid, &(0..set.len()).collect::<Vec<_>>());
+            let e = crate::vae::train::evaluate(&trained.vae, &trained.config, &grids, &device);
+            if let Some(path) = png {
+                save_reconstructions(&trained, &set, grid, &device, &path)?;
+            }
+            let report = VaeEvalReport {
+                grid: grid.name(),
+                weights: weights.map_or("shipped".into(), |p| p.display().to_string()),
+                data: data.map_or(format!("fresh: {samples} grids from rooms and mazes, seed {seed}"), |d| d.display().to_string()),
+                latent: trained.config.latent,
+                eval: e,
+            };
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                let e = &report.eval;
+                println!(
+                    "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {:.3}\n  target recall     {:.3} ({} grids with a target)\n  target precision  {:.3}\n  cell accuracy     {:.3}\n  recon loss        {:.2}\n  KL                {:.2}",
+                    report.grid, report.latent, e.samples, report.data, e.occupied_iou, e.target_recall, e.samples_with_target, e.target_precision, e.cell_accuracy, e.recon_loss, e.kl
+                );
+            }
         }
         Command::Td3 { task: Task::Pendulum, config, steps, seed, resume, checkpoint, checkpoint_every, threads, json } => {
             // Nothing has used rayon yet in this process, so its global pool is still unbuilt.
@@ -294,6 +433,32 @@ impl Td3Report {
             self.task, self.seed, self.steps, self.mean_return, self.std_return, self.eval_episodes, self.wall_s, self.updates, self.updates_per_sec, self.hidden, self.envs
         )
     }
+}
+
+/// What `hrlnav vae-eval` prints.
+#[derive(serde::Serialize)]
+struct VaeEvalReport {
+    grid: &'static str,
+    weights: String,
+    data: String,
+    latent: usize,
+    #[serde(flatten)]
+    eval: crate::vae::train::Evaluation,
+}
+
+/// The first 16 samples (those with a target first) beside their reconstructions.
+fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, device: &burn::tensor::Device, path: &std::path::Path) -> Result<()> {
+    const SHOWN: usize = 16;
+    let with_target = (0..set.len()).filter(|&i| crate::vae::data::has_target(set.grid(grid, i)));
+    let picked: Vec<usize> = with_target.take(SHOWN / 2).chain((0..set.len()).filter(|&i| !crate::vae::data::has_target(set.grid(grid, i))).take(SHOWN / 2)).collect();
+    let s = trained.config.size;
+    let inputs = set.batch(grid, &picked);
+    let x = burn::tensor::Tensor::<4>::from_data(burn::tensor::TensorData::new(inputs.clone(), [picked.len(), GRID_CHANNELS, s, s]), device);
+    let logits = trained.vae.reconstruct(x).into_data().try_into_vec::<f32>().expect("f32 logits");
+    let outputs = crate::vae::decode_grids(&logits, s);
+    let floats = GRID_CHANNELS * s * s;
+    let pairs: Vec<(&[f32], &[f32])> = inputs.chunks_exact(floats).zip(outputs.chunks_exact(floats)).collect();
+    crate::render::save_grid_pairs(&pairs, s as u32, path)
 }
 
 fn progress(len: u64, unit: &str) -> ProgressBar {

@@ -1,8 +1,8 @@
 //! hrlnav: sensor-based navigation with hierarchical reinforcement learning.
 //!
 //! A batched 2D lidar simulator ([`sim::VecEnv`]) over procedural worlds ([`world`]),
-//! evaluation metrics ([`eval`]), agents ([`agent`]), PNG pictures ([`render`]) and the
-//! benchmark behind `hrlnav bench` ([`bench`]).
+//! evaluation metrics ([`eval`]), agents ([`agent`]), TD3 ([`rl`]), the occupancy-grid VAEs
+//! ([`vae`]), PNG pictures ([`render`]) and the benchmark behind `hrlnav bench` ([`bench`]).
 
 pub mod agent;
 pub mod bench;
@@ -14,4 +14,5 @@ pub mod gpu;
 pub mod render;
 pub mod rl;
 pub mod sim;
+pub mod vae;
 pub mod world;

@@ -1,6 +1,8 @@
 //! Headless PNG pictures: a world from above with walls, target, start and trajectory,
 //! and optionally the robot-centric far and near grids of the last step beside it.
 
+pub mod chart;
+
 use std::path::Path;
 
 use anyhow::{Context, Result};
@@ -84,18 +86,44 @@ pub fn draw_episode(pic: &EpisodePicture) -> RgbImage {
     }
     if let Some(g) = &pic.grids {
         let x0 = map_w + 2 * MARGIN;
-        draw_grid(&mut img, g.far.0, &g.far.1, x0, MARGIN);
-        draw_grid(&mut img, g.near.0, &g.near.1, x0, 2 * MARGIN + GRID_PANEL);
+        draw_grid(&mut img, g.far.0, g.far.1.size, GRID_PANEL, x0, MARGIN);
+        draw_grid(&mut img, g.near.0, g.near.1.size, GRID_PANEL, x0, 2 * MARGIN + GRID_PANEL);
     }
     img
 }
 
 /// Draws and writes the picture atomically as PNG.
 pub fn save_episode(pic: &EpisodePicture, path: &Path) -> Result<()> {
-    let img = draw_episode(pic);
+    save_png(&draw_episode(pic), path)
+}
+
+/// Writes `img` as PNG to `path`, atomically.
+pub(crate) fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
     let mut bytes = Vec::new();
     img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png).context("encoding PNG")?;
     write_atomic(path, &bytes)
+}
+
+/// Side of a grid in [`save_grid_pairs`], px.
+const PAIR_PANEL: u32 = 128;
+/// Pairs per row in [`save_grid_pairs`].
+const PAIRS_PER_ROW: u32 = 4;
+
+/// Grids `[2, size, size]` in pairs side by side (an input and its reconstruction), four
+/// pairs per row, as a PNG at `path`.
+pub fn save_grid_pairs(pairs: &[(&[f32], &[f32])], size: u32, path: &Path) -> Result<()> {
+    let rows = (pairs.len() as u32).div_ceil(PAIRS_PER_ROW).max(1);
+    let pair_w = 2 * PAIR_PANEL + MARGIN / 2;
+    let w = MARGIN + PAIRS_PER_ROW * (pair_w + MARGIN);
+    let h = MARGIN + rows * (PAIR_PANEL + MARGIN);
+    let mut img = RgbImage::from_pixel(w, h, BACKGROUND);
+    for (k, (input, output)) in pairs.iter().enumerate() {
+        let (col, row) = (k as u32 % PAIRS_PER_ROW, k as u32 / PAIRS_PER_ROW);
+        let (x0, y0) = (MARGIN + col * (pair_w + MARGIN), MARGIN + row * (PAIR_PANEL + MARGIN));
+        draw_grid(&mut img, input, size, PAIR_PANEL, x0, y0);
+        draw_grid(&mut img, output, size, PAIR_PANEL, x0 + PAIR_PANEL + MARGIN / 2, y0);
+    }
+    save_png(&img, path)
 }
 
 fn draw_robot(img: &mut RgbImage, frame: &MapFrame, pose: Pose, radius: f32, color: Rgb<u8>) {
@@ -106,11 +134,12 @@ fn draw_robot(img: &mut RgbImage, frame: &MapFrame, pose: Pose, radius: f32, col
 }
 
 /// A `[2, H, W]` grid as a `GRID_PANEL`-pixel square, robot in the centre facing right.
-fn draw_grid(img: &mut RgbImage, grid: &[f32], spec: &GridSpec, x0: u32, y0: u32) {
-    let n = spec.size as usize;
+/// Draws `grid` (`[2, size, size]`) as a `panel`-pixel square with its top-left at `x0, y0`.
+fn draw_grid(img: &mut RgbImage, grid: &[f32], size: u32, panel: u32, x0: u32, y0: u32) {
+    let n = size as usize;
     let cells = n * n;
     debug_assert_eq!(grid.len(), GRID_CHANNELS * cells);
-    let px = GRID_PANEL as f32 / n as f32;
+    let px = panel as f32 / n as f32;
     for row in 0..n {
         for col in 0..n {
             let occ = grid[row * n + col];
@@ -127,12 +156,12 @@ fn draw_grid(img: &mut RgbImage, grid: &[f32], spec: &GridSpec, x0: u32, y0: u32
             fill_rect(img, a, a + px, color);
         }
     }
-    let centre = Vec2::new(x0 as f32, y0 as f32) + GRID_PANEL as f32 / 2.0;
+    let centre = Vec2::new(x0 as f32, y0 as f32) + panel as f32 / 2.0;
     disc(img, centre, 3.0, START);
     line(img, centre, centre + Vec2::new(8.0, 0.0), 1.0, START);
 }
 
-fn put(img: &mut RgbImage, x: i64, y: i64, color: Rgb<u8>) {
+pub(crate) fn put(img: &mut RgbImage, x: i64, y: i64, color: Rgb<u8>) {
     if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
         img.put_pixel(x as u32, y as u32, color);
     }
@@ -165,7 +194,7 @@ fn ring(img: &mut RgbImage, c: Vec2, r: f32, half_width: f32, color: Rgb<u8>) {
 }
 
 /// Pixels within `half_width` of the segment from `a` to `b`.
-fn line(img: &mut RgbImage, a: Vec2, b: Vec2, half_width: f32, color: Rgb<u8>) {
+pub(crate) fn line(img: &mut RgbImage, a: Vec2, b: Vec2, half_width: f32, color: Rgb<u8>) {
     let lo = a.min(b) - half_width;
     let hi = a.max(b) + half_width;
     let e = b - a;
