@@ -16,7 +16,7 @@ use crate::rl::train::{TaskConfig, Trainer};
 use crate::sim::VecEnv;
 use crate::sim::sensor::GRID_CHANNELS;
 use crate::vae::data::{CollectSettings, GridSet};
-use crate::vae::train::{VaeTrainConfig, VaeTrainer};
+use crate::vae::train::{VaeTrainConfig, VaeTrainer, show};
 use crate::vae::{GridKind, TrainedVae};
 
 #[derive(Parser)]
@@ -307,8 +307,8 @@ fn run(cli: Cli) -> Result<()> {
                 trainer.save(&out)?;
                 let v = &log.validation;
                 println!(
-                    "epoch {:>3}: train recon {:.2} kl {:.2} | validation recon {:.2} kl {:.2}, occupied IoU {:.3}, target recall {:.3} (precision {:.3}) | {:.0} grids/s",
-                    log.epoch, log.train_recon, log.train_kl, v.recon_loss, v.kl, v.occupied_iou, v.target_recall, v.target_precision, log.grids_per_sec
+                    "epoch {:>3}: train recon {:.2} kl {:.2} | validation recon {:.2} kl {:.2}, occupied IoU {}, target recall {} (precision {}) | {:.0} grids/s",
+                    log.epoch, log.train_recon, log.train_kl, v.recon_loss, v.kl, show(v.occupied_iou), show(v.target_recall), show(v.target_precision), log.grids_per_sec
                 );
             }
             println!("{}: weights after {} epochs", out.join("vae.bpk").display(), trainer.epoch);
@@ -345,8 +345,8 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 let e = &report.eval;
                 println!(
-                    "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {:.3}\n  target recall     {:.3} ({} grids with a target)\n  target precision  {:.3}\n  cell accuracy     {:.3}\n  recon loss        {:.2}\n  KL                {:.2}",
-                    report.grid, report.latent, e.samples, report.data, e.occupied_iou, e.target_recall, e.samples_with_target, e.target_precision, e.cell_accuracy, e.recon_loss, e.kl
+                    "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  target recall     {} ({} grids with a target)\n  target precision  {}\n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
+                    report.grid, report.latent, e.samples, report.data, show(e.occupied_iou), show(e.target_recall), e.samples_with_target, show(e.target_precision), show(e.cell_accuracy), e.recon_loss, e.kl
                 );
             }
         }

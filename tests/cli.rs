@@ -149,3 +149,40 @@ fn td3_bad_config_or_missing_checkpoint_is_a_clear_error() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("none.bpk"), "{err}");
 }
+
+#[test]
+fn vae_commands_collect_train_resume_and_evaluate() {
+    let dir = scratch("vae");
+    let data = dir.join("grids");
+    let out = hrlnav(&["collect-grids", "--samples", "96", "--seed", "3", "--out", data.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("96 grids (rooms, mazes)"));
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, "[model]\nchannels = [4, 4, 8, 8]\n[train]\nepochs = 1\nbatch = 32\n").unwrap();
+    let run = dir.join("run");
+    let train = |extra: &[&str]| hrlnav(&[&["train-vae", "--grid", "near", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()][..], extra].concat());
+    let out = train(&["--config", cfg.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("after 1 epochs"));
+    assert!(is_png(&run.join("loss.png")));
+    let out = train(&["--resume", "--epochs", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("epoch   2:"), "{}", String::from_utf8_lossy(&out.stdout));
+    assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 3, "header and two epochs");
+
+    let png = dir.join("recon.png");
+    let v = json(&hrlnav(&["vae-eval", "--grid", "near", "--weights", run.join("vae.bpk").to_str().unwrap(), "--data", data.to_str().unwrap(), "--png", png.to_str().unwrap(), "--json"]));
+    assert_eq!((v["grid"].as_str(), v["samples"].as_u64(), v["latent"].as_u64()), (Some("near"), Some(96), Some(8)));
+    for key in ["occupied_iou", "recon_loss", "kl", "cell_accuracy"] {
+        // occupied_iou may be null only if no wall was seen or drawn: not with 96 grids.
+        assert!(v[key].as_f64().is_some_and(f64::is_finite), "{key}: {v}");
+    }
+    assert!(v.get("target_recall").is_some());
+    assert!(is_png(&png));
+
+    // The far weights are not the near VAE, and a run folder without a checkpoint cannot resume.
+    let out = hrlnav(&["vae-eval", "--grid", "far", "--weights", run.join("vae.bpk").to_str().unwrap(), "--data", data.to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not the far one"));
+    let out = hrlnav(&["train-vae", "--grid", "near", "--data", data.to_str().unwrap(), "--out", dir.join("none").to_str().unwrap(), "--resume"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("checkpoint.bpk"));
+}

@@ -102,10 +102,14 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     let mut q = Quality::default();
     q.add(&grid, &logits, s);
     assert_eq!(q.grids, 1);
-    assert!((q.occupied_iou() - 3.0 / 6.0).abs() < 1e-12, "{}", q.occupied_iou());
-    assert!((q.target_recall() - 0.5).abs() < 1e-12);
-    assert!((q.target_precision() - 0.5).abs() < 1e-12);
-    assert!((q.cell_accuracy() - (cells - 3) as f64 / cells as f64).abs() < 1e-12);
+    assert_eq!(q.occupied_iou(), Some(3.0 / 6.0));
+    assert_eq!(q.target_recall(), Some(0.5));
+    assert_eq!(q.target_precision(), Some(0.5));
+    assert_eq!(q.cell_accuracy(), Some((cells - 3) as f64 / cells as f64));
+    // Without any target in the input, recall is undefined rather than 0 or 1.
+    let mut none = Quality::default();
+    none.add(&vec![FREE; GRID_CHANNELS * cells], &logits, s);
+    assert_eq!(none.target_recall(), None);
     // The decoded grid shows the same classes.
     let decoded = decode_grids(&logits, s);
     assert_eq!(&decoded[..4], &[OCCUPIED, OCCUPIED, OCCUPIED, FREE]);
@@ -126,13 +130,22 @@ fn shapes_follow_the_configs() {
     }
 }
 
+/// Everything a VAE computes for a few grids: `μ`, `log σ²` and the decoded logits. Equal
+/// outputs mean equal weights (the weight files also hold random parameter ids).
+fn outputs(trained: &TrainedVae, set: &GridSet) -> Vec<f32> {
+    let s = trained.config.size;
+    let x = Tensor::<4>::from_data(TensorData::new(set.batch(GridKind::Near, &[0, 1, 2, 3]), [4, GRID_CHANNELS, s, s]), &Device::flex());
+    let (mu, log_var) = trained.vae.encode_dist(x.clone());
+    [mu.into_data(), log_var.into_data(), trained.vae.reconstruct(x).into_data()].into_iter().flat_map(|d| d.try_to_vec::<f32>().unwrap()).collect()
+}
+
 #[test]
 fn training_lowers_the_loss_and_resumes_bit_for_bit() {
     let device = Device::flex();
     let set = grids(320, 1);
     let mut uninterrupted = VaeTrainer::new(tiny(), &set, &device).unwrap();
     let before = evaluate(&uninterrupted.trained().vae, &tiny().model, &set.batch(GridKind::Near, &uninterrupted.split(&set).1), &device);
-    for _ in 0..3 {
+    for _ in 0..5 {
         uninterrupted.train_epoch(&set, |_| {}).unwrap();
     }
     let after = &uninterrupted.history.last().unwrap().validation;
@@ -141,16 +154,18 @@ fn training_lowers_the_loss_and_resumes_bit_for_bit() {
     let dir = scratch("resume");
     let mut first = VaeTrainer::new(tiny(), &set, &device).unwrap();
     first.train_epoch(&set, |_| {}).unwrap();
+    first.train_epoch(&set, |_| {}).unwrap();
     first.save(&dir).unwrap();
     for f in ["config.toml", "vae.bpk", "checkpoint.bpk", "metrics.csv", "loss.png"] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
     drop(first);
     let mut resumed = VaeTrainer::resume(&dir, &device).unwrap();
-    assert_eq!(resumed.epoch, 1);
-    resumed.train_epoch(&set, |_| {}).unwrap();
-    resumed.train_epoch(&set, |_| {}).unwrap();
-    assert!(resumed.trained().to_bytes().unwrap() == uninterrupted.trained().to_bytes().unwrap(), "the resumed run's weights differ");
+    assert_eq!(resumed.epoch, 2);
+    for _ in 0..3 {
+        resumed.train_epoch(&set, |_| {}).unwrap();
+    }
+    assert!(outputs(&resumed.trained(), &set) == outputs(&uninterrupted.trained(), &set), "the resumed run's weights differ");
     let figures = |h: &[hrlnav::vae::train::EpochLog]| h.iter().map(|e| (e.epoch, e.train_recon, e.train_kl, e.validation.clone())).collect::<Vec<_>>();
     assert_eq!(figures(&resumed.history), figures(&uninterrupted.history));
 
@@ -182,7 +197,7 @@ fn bad_configs_and_weights_are_clear_errors() {
     let weights = dir.join("vae.bpk");
     let err = format!("{:#}", TrainedVae::load(&weights, &device).err().unwrap());
     assert!(err.contains("vae.bpk"), "{err}");
-    let whole = TrainedVae { grid: GridKind::Near, config: tiny().model, vae: tiny().model.init(&device) }.to_bytes().unwrap();
+    let whole = TrainedVae { grid: GridKind::Near, config: tiny().model, vae: tiny().model.init_seeded(&device, &mut rand_pcg::Pcg64Mcg::new(7)) }.to_bytes().unwrap();
     std::fs::write(&weights, &whole[..whole.len() / 2]).unwrap();
     let err = format!("{:#}", TrainedVae::load(&weights, &device).err().unwrap());
     assert!(err.contains("vae.bpk") && err.contains("damaged"), "{err}");
@@ -204,10 +219,11 @@ fn the_shipped_weights_reconstruct_grids_of_unseen_worlds() {
         assert_eq!(shipped.grid, kind);
         let x = set.batch(kind, &(0..set.len()).collect::<Vec<_>>());
         let q = evaluate(&shipped.vae, &shipped.config, &x, &device);
-        assert!(q.occupied_iou >= min_iou, "{} shipped VAE: occupied IoU {:.3} < {min_iou}", kind.name(), q.occupied_iou);
-        let untrained = shipped.config.init(&device);
+        let iou = q.occupied_iou.unwrap();
+        assert!(iou >= min_iou, "{} shipped VAE: occupied IoU {iou:.3} < {min_iou}", kind.name());
+        let untrained = shipped.config.init_seeded(&device, &mut rand_pcg::Pcg64Mcg::new(7));
         let u = evaluate(&untrained, &shipped.config, &x, &device);
-        assert!(u.occupied_iou < min_iou, "the threshold cannot tell an untrained VAE ({:.3}) apart", u.occupied_iou);
+        assert!(u.occupied_iou.unwrap_or(0.0) < min_iou, "the threshold cannot tell an untrained VAE ({:?}) apart", u.occupied_iou);
 
         // The batched encoder gives each grid the latent it gets alone.
         let encoder = GridEncoder::shipped(kind, &device).unwrap();

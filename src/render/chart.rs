@@ -136,3 +136,51 @@ fn text(img: &mut RgbImage, font: &FontRef, s: &str, at: Vec2, color: Rgb<u8>) {
         }
     }
 }
+
+/// Savitzky–Golay smoothing (as the paper's learning curves, Fig. 4): each point becomes
+/// the value at that point of the least-squares polynomial of degree `order` through the
+/// `window` points around it. Near the ends the window is shifted inwards rather than
+/// shrunk (scipy's `mode="interp"`), so the ends are smoothed as much as the middle. A
+/// polynomial of degree `order` or less passes through unchanged. Series shorter than the
+/// window are smoothed over their whole length (degree capped below their length).
+pub fn savitzky_golay(y: &[f64], window: usize, order: usize) -> Vec<f64> {
+    let n = y.len();
+    let w = window.max(1).min(n);
+    let order = order.min(w.saturating_sub(1));
+    (0..n)
+        .map(|i| {
+            let start = i.saturating_sub(w / 2).min(n - w);
+            let xs = (start..start + w).map(|j| j as f64 - i as f64);
+            polyfit_at_zero(xs.zip(y[start..start + w].iter().copied()), order)
+        })
+        .collect()
+}
+
+/// The constant term of the least-squares polynomial of degree `order` through `points`,
+/// from the normal equations (Gaussian elimination with partial pivoting).
+fn polyfit_at_zero(points: impl Iterator<Item = (f64, f64)>, order: usize) -> f64 {
+    let m = order + 1;
+    let mut a = vec![vec![0.0; m + 1]; m];
+    for (x, y) in points {
+        let powers: Vec<f64> = (0..2 * m).map(|k| x.powi(k as i32)).collect();
+        for (r, row) in a.iter_mut().enumerate() {
+            for c in 0..m {
+                row[c] += powers[r + c];
+            }
+            row[m] += powers[r] * y;
+        }
+    }
+    for col in 0..m {
+        let pivot = (col..m).max_by(|&p, &q| a[p][col].abs().total_cmp(&a[q][col].abs())).expect("rows left");
+        a.swap(col, pivot);
+        for r in 0..m {
+            if r != col && a[col][col] != 0.0 {
+                let f = a[r][col] / a[col][col];
+                for c in col..=m {
+                    a[r][c] -= f * a[col][c];
+                }
+            }
+        }
+    }
+    if a[0][0] == 0.0 { 0.0 } else { a[0][m] / a[0][0] }
+}

@@ -15,7 +15,9 @@ pub mod train;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use burn::module::Module;
+use burn::module::{Module, ModuleMapper, Param};
+use rand::Rng;
+use rand_pcg::Pcg64Mcg;
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
 use burn::store::burn_pack::{Bytes, Reader};
@@ -97,7 +99,13 @@ impl VaeConfig {
         self.channels[CONV_LAYERS - 1] * self.base() * self.base()
     }
 
-    /// A fresh VAE; `device.seed` fixes its initial weights.
+    /// A fresh VAE whose initial weights are drawn from `rng` (see [`SeededInit`]).
+    pub fn init_seeded(&self, device: &Device, rng: &mut Pcg64Mcg) -> Vae {
+        self.init(device).map(&mut SeededInit { rng })
+    }
+
+    /// A VAE of this shape with Burn's own (lazy, globally seeded) initial weights, to load
+    /// trained weights into.
     pub fn init(&self, device: &Device) -> Vae {
         let pad = (self.kernel - 2) / 2;
         let k = [self.kernel, self.kernel];
@@ -118,6 +126,33 @@ impl VaeConfig {
             base: self.base(),
             base_channels: self.channels[CONV_LAYERS - 1],
         }
+    }
+}
+
+/// Draws every weight from `U(−1/√fan_in, 1/√fan_in)` (PyTorch's default for convolutions
+/// and linear layers) and sets every bias to zero, from one RNG in module order. Burn draws
+/// initial parameters lazily, at first use, from a global RNG that parallel tests and other
+/// models share, so its own initialisation is not fixed by a seed.
+struct SeededInit<'a> {
+    rng: &'a mut Pcg64Mcg,
+}
+
+impl ModuleMapper for SeededInit<'_> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let shape = param.lazy_shape();
+        // Weights: linear `[in, out]`, convolution `[out, in, k, k]`, transposed convolution
+        // `[in, out, k, k]` (whose fan-in PyTorch also takes from the second dimension).
+        let fan_in = match shape.len() {
+            2 => shape[0],
+            4 => shape[1] * shape[2] * shape[3],
+            _ => 0,
+        };
+        let bound = if fan_in > 0 { 1.0 / (fan_in as f32).sqrt() } else { 0.0 };
+        let values: Vec<f32> = (0..shape.num_elements()).map(|_| if bound > 0.0 { self.rng.random_range(-bound..bound) } else { 0.0 }).collect();
+        param.map(|t| {
+            let fresh = Tensor::from_data(TensorData::new(values, shape.clone()), &t.device());
+            if t.is_require_grad() { fresh.require_grad() } else { fresh }
+        })
     }
 }
 
@@ -257,26 +292,27 @@ impl Quality {
         self.grids += n;
     }
 
-    fn ratio(a: u64, b: u64) -> f64 {
-        if b == 0 { f64::NAN } else { a as f64 / b as f64 }
+    /// `None` when nothing was counted (e.g. no target in any input).
+    fn ratio(a: u64, b: u64) -> Option<f64> {
+        (b > 0).then(|| a as f64 / b as f64)
     }
 
     /// Occupied cells in both input and reconstruction over those in either.
-    pub fn occupied_iou(&self) -> f64 {
+    pub fn occupied_iou(&self) -> Option<f64> {
         Self::ratio(self.occupied_both, self.occupied_either)
     }
 
-    /// Target cells of the input that the reconstruction marks as target (NaN with none).
-    pub fn target_recall(&self) -> f64 {
+    /// Target cells of the input that the reconstruction marks as target.
+    pub fn target_recall(&self) -> Option<f64> {
         Self::ratio(self.target_both, self.target_true)
     }
 
     /// Target cells of the reconstruction that are target cells of the input.
-    pub fn target_precision(&self) -> f64 {
+    pub fn target_precision(&self) -> Option<f64> {
         Self::ratio(self.target_both, self.target_predicted)
     }
 
-    pub fn cell_accuracy(&self) -> f64 {
+    pub fn cell_accuracy(&self) -> Option<f64> {
         Self::ratio(self.cells_right, self.cells)
     }
 }

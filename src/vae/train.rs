@@ -62,7 +62,7 @@ pub struct VaeTrainSettings {
     pub learning_rate: f64,
     /// Share of the dataset held out for the per-epoch validation figures.
     pub validation_share: f64,
-    /// Initial weights, the split, minibatch order and the reparameterisation noise.
+    /// Initial weights, minibatch order and the reparameterisation noise; the split too.
     pub seed: u64,
 }
 
@@ -93,6 +93,11 @@ impl VaeTrainConfig {
     }
 }
 
+/// `x` with three decimals, or `n/a`.
+pub fn show(x: Option<f64>) -> String {
+    x.map_or("n/a".into(), |x| format!("{x:.3}"))
+}
+
 /// Losses and quality of a VAE on some grids.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Evaluation {
@@ -100,10 +105,11 @@ pub struct Evaluation {
     /// Per grid, decoding `μ` (no sampling).
     pub recon_loss: f64,
     pub kl: f64,
-    pub occupied_iou: f64,
-    pub target_recall: f64,
-    pub target_precision: f64,
-    pub cell_accuracy: f64,
+    /// `None` (JSON `null`) where nothing was counted: no occupied cell, no target.
+    pub occupied_iou: Option<f64>,
+    pub target_recall: Option<f64>,
+    pub target_precision: Option<f64>,
+    pub cell_accuracy: Option<f64>,
     /// Samples whose input has a target cell.
     pub samples_with_target: usize,
 }
@@ -177,12 +183,11 @@ impl VaeTrainer {
     pub fn new(cfg: VaeTrainConfig, data: &GridSet, device: &Device) -> Result<Self> {
         anyhow::ensure!(data.size(cfg.grid) == cfg.model.size, "the dataset's {} grids are {} cells wide, the config's model.size is {}", cfg.grid.name(), data.size(cfg.grid), cfg.model.size);
         crate::rl::flush_subnormals();
-        let ad = device.clone().autodiff();
-        ad.seed(cfg.train.seed);
+        let mut rng = Pcg64Mcg::seed_from_u64(cfg.train.seed);
         Ok(Self {
-            vae: cfg.model.init(&ad),
+            vae: cfg.model.init_seeded(&device.clone().autodiff(), &mut rng),
             optim: AdamConfig::new().init(),
-            rng: Pcg64Mcg::seed_from_u64(cfg.train.seed),
+            rng,
             epoch: 0,
             history: Vec::new(),
             device: device.clone(),
@@ -287,9 +292,10 @@ impl VaeTrainer {
         let mut s = String::from("epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_target_recall,val_target_precision,val_cell_accuracy,wall_s,grids_per_sec\n");
         for h in &self.history {
             let v = &h.validation;
+            let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:.4}"));
             s += &format!(
-                "{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.1},{:.1}\n",
-                h.epoch, h.train_recon, h.train_kl, v.recon_loss, v.kl, v.occupied_iou, v.target_recall, v.target_precision, v.cell_accuracy, h.wall_s, h.grids_per_sec
+                "{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.1},{:.1}\n",
+                h.epoch, h.train_recon, h.train_kl, v.recon_loss, v.kl, opt(v.occupied_iou), opt(v.target_recall), opt(v.target_precision), opt(v.cell_accuracy), h.wall_s, h.grids_per_sec
             );
         }
         s
