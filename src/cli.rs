@@ -2,11 +2,13 @@
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
+use crate::train::flat::{FlatTrainer, load_policy};
 use crate::config::{BackendKind, Config, WorldKind};
 use crate::sim::sensor::gpu::GridReadback;
 use crate::sim::sensor::open_backend;
@@ -26,10 +28,12 @@ pub struct Cli {
     command: Command,
 }
 
-#[derive(Clone, Copy, ValueEnum)]
+#[derive(Clone, Copy, PartialEq, ValueEnum)]
 enum AgentKind {
     /// Uniformly random velocity commands (the paper's random walker).
     Random,
+    /// The flat TD3 agent of a training run (`--run`).
+    Flat,
 }
 
 /// Tasks `hrlnav td3` can learn.
@@ -82,6 +86,9 @@ enum Command {
         common: Common,
         #[arg(long, value_enum, default_value = "random")]
         agent: AgentKind,
+        /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
+        #[arg(long, conflicts_with = "config")]
+        run: Option<PathBuf>,
         #[arg(long)]
         trials: Option<u32>,
         #[arg(long)]
@@ -101,13 +108,39 @@ enum Command {
         common: Common,
         #[arg(long, value_enum, default_value = "random")]
         agent: AgentKind,
+        /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
+        #[arg(long, conflicts_with = "config")]
+        run: Option<PathBuf>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Episodes to draw, seeds `seed`, `seed + 1`, …; more than one writes
+        /// `<out stem>-<k>.png`.
+        #[arg(long, default_value_t = 1)]
+        episodes: u32,
         #[arg(long, default_value = "episode.png")]
         out: PathBuf,
         /// Draw the far and near grids of the last step beside the map.
         #[arg(long)]
         grids: bool,
+    },
+    /// Trains an agent on parallel envs; the run folder gets the resolved config, the
+    /// encoder, checkpoints, `metrics.csv` and `curves.png`.
+    Train {
+        /// Run config (see configs/rooms-flat.toml); required unless resuming.
+        #[arg(long, required_unless_present = "resume", conflicts_with = "resume")]
+        config: Option<PathBuf>,
+        /// Run folder to create.
+        #[arg(long, required_unless_present = "resume", conflicts_with = "resume")]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder from its last checkpoint.
+        #[arg(long)]
+        resume: Option<PathBuf>,
+        /// Env transitions in total, overriding `train.steps` (also when resuming).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Threads for the simulator and the learner; defaults to every core.
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Records far and near grids from random-walker rollouts, for `train-vae`.
     CollectGrids {
@@ -228,6 +261,38 @@ fn setup(common: &Common) -> Result<Setup> {
     Ok(Setup { cfg, kind })
 }
 
+/// The simulator setup and policy for `agent`: the random walker on `common`'s config, or
+/// a trained agent on its run's config (whose world family `--env` may change).
+fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>) -> Result<(Setup, Box<dyn Policy>)> {
+    match agent {
+        AgentKind::Random => {
+            anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker needs none");
+            let s = setup(common)?;
+            let policy = Box::new(RandomWalker::new(&crate::sim::robot::RobotParams::from_config(&s.cfg), 0));
+            Ok((s, policy))
+        }
+        AgentKind::Flat => {
+            let run = run.context("--agent flat needs --run DIR (a folder written by `hrlnav train`)")?;
+            let (cfg, policy) = load_policy(run, &burn::tensor::Device::flex())?;
+            let mut sim = cfg.sim;
+            if let Some(b) = common.backend {
+                sim.sim.backend = b;
+            }
+            let kind = common.env.unwrap_or(sim.world.kind);
+            // Evaluation draws from the whole distribution: no curriculum.
+            sim.curriculum = Default::default();
+            Ok((Setup { cfg: sim, kind }, Box::new(policy)))
+        }
+    }
+}
+
+/// `dir/stem.ext` → `dir/stem-k.ext`.
+fn numbered(path: &std::path::Path, k: u32) -> PathBuf {
+    let stem = path.file_stem().map_or("episode".into(), |s| s.to_string_lossy().into_owned());
+    let ext = path.extension().map_or("png".into(), |e| e.to_string_lossy().into_owned());
+    path.with_file_name(format!("{stem}-{k}.{ext}"))
+}
+
 fn make_env(s: &Setup, n: u32, readback: GridReadback) -> Result<VecEnv> {
     let sensor = open_backend(&s.cfg, s.cfg.sim.backend, readback)?;
     VecEnv::new(&s.cfg, s.kind, n as usize, sensor)
@@ -248,17 +313,19 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", report.table());
             }
         }
-        Command::Eval { common, agent: AgentKind::Random, trials, seed, envs, png, json } => {
-            let s = setup(&common)?;
+        Command::Eval { common, agent, run, trials, seed, envs, png, json } => {
+            let (s, mut policy) = agent_setup(&common, agent, run.as_deref())?;
             let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
             anyhow::ensure!(trials > 0, "--trials must be at least 1");
             let seed = seed.unwrap_or(s.cfg.eval.seed);
             let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32), GridReadback::Host)?;
-            let mut policy = RandomWalker::new(env.robot(), seed);
+            if agent == AgentKind::Random {
+                policy = Box::new(RandomWalker::new(env.robot(), seed));
+            }
             let bar = if json { ProgressBar::hidden() } else { progress(trials as u64, "episodes") };
-            let (episodes, first) = run_trials(&mut env, &mut policy, trials, seed, || bar.inc(1))?;
+            let (episodes, first) = run_trials(&mut env, policy.as_mut(), trials, seed, || bar.inc(1))?;
             bar.finish_and_clear();
-            let summary = Summary::new("random", s.kind.name(), seed, &episodes);
+            let summary = Summary::new(policy.name(), s.kind.name(), seed, &episodes);
             if let Some(path) = png {
                 save_recorded(&env, &first, false, &path)?;
             }
@@ -268,19 +335,61 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", summary.table());
             }
         }
-        Command::Render { common, agent: AgentKind::Random, seed, out, grids } => {
-            let s = setup(&common)?;
+        Command::Render { common, agent, run, seed, episodes, out, grids } => {
+            let (s, mut policy) = agent_setup(&common, agent, run.as_deref())?;
             let mut env = make_env(&s, 1, GridReadback::Host)?;
-            let mut policy = RandomWalker::new(env.robot(), seed);
-            let (_, first) = run_trials(&mut env, &mut policy, 1, seed, || {})?;
-            save_recorded(&env, &first, grids, &out)?;
-            let i = first.info;
+            for k in 0..episodes.max(1) {
+                let seed = seed + k as u64;
+                if agent == AgentKind::Random {
+                    policy = Box::new(RandomWalker::new(env.robot(), seed));
+                }
+                let (_, first) = run_trials(&mut env, policy.as_mut(), 1, seed, || {})?;
+                let path = if episodes > 1 { numbered(&out, k) } else { out.clone() };
+                save_recorded(&env, &first, grids, &path)?;
+                let i = first.info;
+                println!(
+                    "{}: {} after {} steps, path {:.2} m",
+                    path.display(),
+                    if i.success { "target reached" } else if i.collision { "collision" } else { "timeout" },
+                    i.steps,
+                    i.path_length
+                );
+            }
+        }
+        Command::Train { config, out, resume, steps, threads } => {
+            if let Some(t) = threads {
+                rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global()?;
+            }
+            let device = burn::tensor::Device::flex();
+            let (mut trainer, dir) = match (&resume, &config, &out) {
+                (Some(dir), _, _) => (FlatTrainer::resume(dir, &device)?, dir.clone()),
+                (None, Some(cfg), Some(dir)) => {
+                    anyhow::ensure!(!dir.join("checkpoint.bpk").exists(), "{} already holds a run; continue it with --resume {}", dir.display(), dir.display());
+                    let cfg = crate::train::RunConfig::load(cfg)?;
+                    (FlatTrainer::new(cfg, crate::vae::shipped_weights(GridKind::Far).to_vec(), &device)?, dir.clone())
+                }
+                _ => unreachable!("clap requires --config and --out without --resume"),
+            };
+            let total = steps.unwrap_or(trainer.cfg.run.train.steps);
+            let bar = progress(total, "env steps");
+            bar.set_position(trainer.steps);
+            trainer.train(total, &dir, |t| {
+                bar.set_position(t.steps);
+                if let Some(r) = t.log.last() {
+                    bar.set_message(format!("{} episodes, success {:.2}, {:.0} steps/s, {:.0} updates/s", t.episodes, r.success_rate, r.env_steps_per_sec, r.updates_per_sec));
+                }
+            })?;
+            bar.finish_and_clear();
+            let last = trainer.log.last();
             println!(
-                "{}: {} after {} steps, path {:.2} m",
-                out.display(),
-                if i.success { "target reached" } else if i.collision { "collision" } else { "timeout" },
-                i.steps,
-                i.path_length
+                "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}",
+                dir.display(),
+                trainer.steps,
+                trainer.episodes,
+                trainer.agent.updates(),
+                trainer.wall_s(),
+                last.map_or(f64::NAN, |r| r.success_rate),
+                last.map_or(f64::NAN, |r| r.mean_return)
             );
         }
         Command::CollectGrids { config, env, samples, seed, out } => {

@@ -14,5 +14,6 @@ pub mod gpu;
 pub mod render;
 pub mod rl;
 pub mod sim;
+pub mod train;
 pub mod vae;
 pub mod world;

@@ -1,5 +1,6 @@
 //! Policies that drive a [`VecEnv`](crate::sim::VecEnv).
 
+pub mod flat;
 pub mod random;
 
 use crate::sim::Action;

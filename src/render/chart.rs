@@ -110,6 +110,15 @@ impl Chart {
     }
 }
 
+/// Charts one above the other in one PNG at `path`, atomically.
+pub fn save_stack(charts: &[Chart], path: &Path) -> Result<()> {
+    let mut img = RgbImage::from_pixel(WIDTH, HEIGHT * charts.len().max(1) as u32, Rgb([255, 255, 255]));
+    for (k, chart) in charts.iter().enumerate() {
+        image::imageops::replace(&mut img, &chart.draw(), 0, (k as u32 * HEIGHT) as i64);
+    }
+    super::save_png(&img, path)
+}
+
 fn text_width(font: &FontRef, s: &str) -> f32 {
     let f = font.as_scaled(PxScale::from(TEXT_PX));
     s.chars().map(|c| f.h_advance(f.glyph_id(c))).sum()

@@ -20,7 +20,8 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::pendulum::Pendulum;
-use super::td3::Td3Nets;
+use super::replay::ReplayBuffer;
+use super::td3::{Td3, Td3Nets};
 use super::train::{TaskConfig, Trainer};
 use crate::fsutil::write_atomic;
 
@@ -42,7 +43,29 @@ struct State {
 
 /// Writes `trainer` to `path` atomically.
 pub fn save(trainer: &Trainer, path: &Path) -> Result<()> {
-    let agent = &trainer.agent;
+    let r = &trainer.replay;
+    let state = State {
+        seed: trainer.seed,
+        steps: trainer.steps,
+        updates: trainer.agent.updates,
+        replay_head: r.head,
+        replay_len: r.len(),
+        agent_rng: trainer.agent.rng.clone(),
+        explore_rng: trainer.rng.clone(),
+        env: trainer.env.clone(),
+    };
+    let tensors = [td3_entries(&trainer.agent)?, replay_entries(r)].concat();
+    let packed = Writer::new(tensors)
+        .with_metadata("format", FORMAT)
+        .with_metadata("config", &serde_json::to_string(&trainer.cfg)?)
+        .with_metadata("state", &serde_json::to_string(&state)?)
+        .into_bytes()
+        .context("cannot encode the checkpoint")?;
+    write_atomic(path, &packed)
+}
+
+/// The entries `nets`, `actor_optim` and `critic_optim` of a TD3 learner.
+pub fn td3_entries(agent: &Td3) -> Result<Vec<PackTensor>> {
     let nets = Td3Nets {
         actor: agent.nets.actor.clone(),
         critic: agent.nets.critic.clone(),
@@ -51,40 +74,76 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<()> {
     };
     let mut store = BurnpackStore::from_bytes(None);
     nets.save_into(&mut store).context("cannot pack the networks")?;
-    let bytes = |name: &str, b: Bytes| PackTensor::new(name.into(), DType::U8, vec![b.len()], None, b);
-    let r = &trainer.replay;
+    Ok(vec![
+        bytes_entry("nets", store.get_bytes().context("cannot pack the networks")?),
+        bytes_entry("actor_optim", agent.actor_optim.into_bytes().context("cannot pack the actor's Adam state")?),
+        bytes_entry("critic_optim", agent.critic_optim.into_bytes().context("cannot pack the critics' Adam state")?),
+    ])
+}
+
+/// The entries `replay.*` of a replay buffer's valid rows.
+pub fn replay_entries(r: &ReplayBuffer) -> Vec<PackTensor> {
     let (o, a, n) = (r.obs_dim(), r.act_dim(), r.len());
     let floats = |name: &str, v: &[f32], shape: Vec<usize>| {
         let raw: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
         PackTensor::new(name.into(), DType::F32, shape, None, Bytes::from_bytes_vec(raw))
     };
-    let tensors = vec![
-        bytes("nets", store.get_bytes().context("cannot pack the networks")?),
-        bytes("actor_optim", agent.actor_optim.into_bytes().context("cannot pack the actor's Adam state")?),
-        bytes("critic_optim", agent.critic_optim.into_bytes().context("cannot pack the critics' Adam state")?),
+    vec![
         floats("replay.obs", &r.obs[..n * o], vec![n, o]),
         floats("replay.action", &r.action[..n * a], vec![n, a]),
         floats("replay.reward", &r.reward[..n], vec![n]),
         floats("replay.next_obs", &r.next_obs[..n * o], vec![n, o]),
         floats("replay.not_terminated", &r.not_terminated[..n], vec![n]),
-    ];
-    let state = State {
-        seed: trainer.seed,
-        steps: trainer.steps,
-        updates: agent.updates,
-        replay_head: r.head,
-        replay_len: n,
-        agent_rng: agent.rng.clone(),
-        explore_rng: trainer.rng.clone(),
-        env: trainer.env.clone(),
+    ]
+}
+
+fn bytes_entry(name: &str, b: Bytes) -> PackTensor {
+    PackTensor::new(name.into(), DType::U8, vec![b.len()], None, b)
+}
+
+/// The bytes of entry `name`, or an error naming it.
+pub fn entry(reader: &Reader, name: &str) -> Result<Vec<u8>> {
+    reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"))
+}
+
+/// Restores what [`td3_entries`] saved into `agent` (built with the same config).
+pub fn load_td3(reader: &Reader, agent: &mut Td3, updates: u64, rng: Pcg64Mcg) -> Result<()> {
+    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, "nets")?)));
+    agent.nets.load_from(&mut store).context("entry `nets` does not fit the configured networks")?;
+    let optim = |name: &str, o: burn::optim::ModuleOptimizer| -> Result<_> {
+        o.from_bytes(Bytes::from_bytes_vec(entry(reader, name)?)).with_context(|| format!("invalid entry `{name}`"))
     };
-    let packed = Writer::new(tensors)
-        .with_metadata("format", FORMAT)
-        .with_metadata("config", &serde_json::to_string(&trainer.cfg)?)
-        .with_metadata("state", &serde_json::to_string(&state)?)
-        .into_bytes()
-        .context("cannot encode the checkpoint")?;
-    write_atomic(path, &packed)
+    agent.actor_optim = optim("actor_optim", agent.actor_optim.clone())?;
+    agent.critic_optim = optim("critic_optim", agent.critic_optim.clone())?;
+    agent.updates = updates;
+    agent.rng = rng;
+    Ok(())
+}
+
+/// Restores what [`replay_entries`] saved: `len` rows, next write at `head`.
+pub fn load_replay(reader: &Reader, r: &mut ReplayBuffer, len: usize, head: usize) -> Result<()> {
+    let (o, a, n) = (r.obs_dim(), r.act_dim(), len);
+    if n > r.capacity() || head >= r.capacity() {
+        bail!("replay buffer state does not fit its capacity {}", r.capacity());
+    }
+    for (name, dst, len) in [
+        ("replay.obs", &mut r.obs, n * o),
+        ("replay.action", &mut r.action, n * a),
+        ("replay.reward", &mut r.reward, n),
+        ("replay.next_obs", &mut r.next_obs, n * o),
+        ("replay.not_terminated", &mut r.not_terminated, n),
+    ] {
+        let raw = entry(reader, name)?;
+        if raw.len() != 4 * len {
+            bail!("entry `{name}` holds {} bytes, expected {}", raw.len(), 4 * len);
+        }
+        for (d, c) in dst.iter_mut().zip(raw.chunks_exact(4)) {
+            *d = f32::from_le_bytes(c.try_into().expect("4 bytes"));
+        }
+    }
+    r.head = head;
+    r.len = n;
+    Ok(())
 }
 
 /// Reads a checkpoint written by [`save`]; the run continues on `device`. Every error names
@@ -102,42 +161,9 @@ fn read(path: &Path, device: &Device) -> Result<Trainer> {
     }
     let cfg: TaskConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
     let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
-    let tensor = |name: &str| reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"));
-
     let mut trainer = Trainer::new(cfg, state.seed, device)?;
-    let agent = &mut trainer.agent;
-    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(tensor("nets")?)));
-    agent.nets.load_from(&mut store).context("entry `nets` does not fit the configured networks")?;
-    let optim = |name: &str, o: burn::optim::ModuleOptimizer| -> Result<_> {
-        o.from_bytes(Bytes::from_bytes_vec(tensor(name)?)).with_context(|| format!("invalid entry `{name}`"))
-    };
-    agent.actor_optim = optim("actor_optim", agent.actor_optim.clone())?;
-    agent.critic_optim = optim("critic_optim", agent.critic_optim.clone())?;
-    agent.updates = state.updates;
-    agent.rng = state.agent_rng;
-
-    let r = &mut trainer.replay;
-    let (o, a, n) = (r.obs_dim(), r.act_dim(), state.replay_len);
-    if n > r.capacity() || state.replay_head >= r.capacity() {
-        bail!("replay buffer state does not fit its capacity {}", r.capacity());
-    }
-    for (name, dst, len) in [
-        ("replay.obs", &mut r.obs, n * o),
-        ("replay.action", &mut r.action, n * a),
-        ("replay.reward", &mut r.reward, n),
-        ("replay.next_obs", &mut r.next_obs, n * o),
-        ("replay.not_terminated", &mut r.not_terminated, n),
-    ] {
-        let raw = tensor(name)?;
-        if raw.len() != 4 * len {
-            bail!("entry `{name}` holds {} bytes, expected {}", raw.len(), 4 * len);
-        }
-        for (d, c) in dst.iter_mut().zip(raw.chunks_exact(4)) {
-            *d = f32::from_le_bytes(c.try_into().expect("4 bytes"));
-        }
-    }
-    r.head = state.replay_head;
-    r.len = n;
+    load_td3(&reader, &mut trainer.agent, state.updates, state.agent_rng)?;
+    load_replay(&reader, &mut trainer.replay, state.replay_len, state.replay_head)?;
     trainer.rng = state.explore_rng;
     trainer.steps = state.steps;
     if state.env.len() != trainer.cfg.train.envs {

@@ -205,7 +205,7 @@ impl Td3 {
     }
 
     /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
-    pub fn update(&mut self, replay: &ReplayBuffer) {
+    pub fn update(&mut self, replay: &ReplayBuffer) -> Td3Losses {
         let (o, a, b) = (self.obs_dim, self.act_dim, self.cfg.batch_size);
         let row = replay.row_width();
         let width = row + a;
@@ -235,6 +235,7 @@ impl Td3 {
         let obs = Tensor::from_inner(obs).unsqueeze::<3>();
         let q = self.nets.critic.forward(Tensor::cat(vec![obs.clone(), Tensor::from_inner(action).unsqueeze()], 2));
         let critic_loss = (q - Tensor::from_inner(target).unsqueeze::<3>()).square().sum().div_scalar(b as f32);
+        let mut losses = Td3Losses { critic: critic_loss.clone().into_scalar::<f32>(), actor: None };
         let grads = GradientsParams::from_grads(critic_loss.backward(), &self.nets.critic);
         let lr = self.cfg.learning_rate;
         self.nets.critic = self.critic_optim.step(lr, self.nets.critic.clone(), grads);
@@ -244,13 +245,23 @@ impl Td3 {
         if self.updates % self.cfg.policy_delay as u64 == 0 {
             let pi = policy(&self.nets.actor, obs.clone());
             let actor_loss = self.nets.critic.forward_first_detached(Tensor::cat(vec![obs, pi], 2)).mean().neg();
+            losses.actor = Some(actor_loss.clone().into_scalar::<f32>());
             let grads = GradientsParams::from_grads(actor_loss.backward(), &self.nets.actor);
             self.nets.actor = self.actor_optim.step(lr, self.nets.actor.clone(), grads);
             let tau = self.cfg.tau;
             self.nets.actor_target.soft_update(&self.nets.actor, tau);
             self.nets.critic_target.soft_update(&self.nets.critic, tau);
         }
+        losses
     }
+}
+
+/// The losses of one update: the twin critics' summed squared TD error per sample, and the
+/// actor's `−Q1` when this update stepped the actor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Td3Losses {
+    pub critic: f32,
+    pub actor: Option<f32>,
 }
 
 /// `tanh` of the actor MLP: `obs` `[1, B, obs_dim]` → actions `[1, B, act_dim]` in `[-1, 1]`.

@@ -1,0 +1,304 @@
+//! [`FlatTrainer`]: TD3 for the flat agent on N parallel envs, top to bottom.
+//!
+//! Each vec step: the far grids of all N envs go through the frozen encoder once, the actor
+//! acts for all of them (uniformly random actions before `td3.learning_starts` transitions,
+//! then with Gaussian exploration noise), the simulator steps and autoresets, and the N
+//! transitions enter replay with the latents, never the grids. A finished env's transition
+//! ends in its final observation (encoded separately); `terminated` (target or collision)
+//! stops bootstrapping, a time-out does not. Then `N · updates_per_step` updates follow.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use burn::store::burn_pack::{Bytes, Reader, Writer};
+use burn::tensor::Device;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use super::{Curriculum, MetricsRow, RunConfig, Window, learning_curves, metrics_csv};
+use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
+use crate::fsutil::write_atomic;
+use crate::rl::ActionBounds;
+use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::replay::ReplayBuffer;
+use crate::rl::td3::Td3;
+use crate::sim::sensor::gpu::GridReadback;
+use crate::sim::sensor::open_backend;
+use crate::sim::{Action, VecEnv};
+use crate::vae::{GridEncoder, GridKind, TrainedVae};
+
+/// Value of the checkpoint's `format` metadata entry.
+pub const FORMAT: &str = "hrlnav-flat-checkpoint/1";
+const SEED_STRIDE: u64 = 1 << 32;
+/// A resumed run's envs start new episodes from seeds `seed + (k + 1)·2⁴⁰` (`k` = resumes
+/// before), far from the first start's `seed + i` and from evaluation seeds.
+const RESUME_STRIDE: u64 = 1 << 40;
+
+/// The non-tensor state of a checkpoint, JSON.
+#[derive(Serialize, Deserialize)]
+struct State {
+    steps: u64,
+    episodes: u64,
+    updates: u64,
+    replay_head: usize,
+    replay_len: usize,
+    agent_rng: Pcg64Mcg,
+    explore_rng: Pcg64Mcg,
+    curriculum: Curriculum,
+    log: Vec<MetricsRow>,
+    resumes: u64,
+    wall_s: f64,
+}
+
+pub struct FlatTrainer {
+    pub cfg: RunConfig,
+    env: VecEnv,
+    encoder: GridEncoder,
+    encoder_bytes: Vec<u8>,
+    pub agent: Td3,
+    replay: ReplayBuffer,
+    bounds: ActionBounds,
+    /// Warm-up actions and exploration noise.
+    rng: Pcg64Mcg,
+    pub steps: u64,
+    pub episodes: u64,
+    pub curriculum: Curriculum,
+    pub log: Vec<MetricsRow>,
+    window: Window,
+    window_start: Instant,
+    /// Wall seconds of training before this process (resumed runs).
+    wall_before: f64,
+    started: Instant,
+    resumes: u64,
+    /// Current observations `[N, OBS_EXTRA + z]` and returns so far per env.
+    obs: Vec<f32>,
+    returns: Vec<f32>,
+}
+
+impl FlatTrainer {
+    /// A fresh run with the far encoder in `encoder_weights` (a weights file's bytes), on
+    /// `device` (plain; `Device::flex()`).
+    pub fn new(cfg: RunConfig, encoder_weights: Vec<u8>, device: &Device) -> Result<Self> {
+        Self::start(cfg, encoder_weights, device, 0)
+    }
+
+    fn start(cfg: RunConfig, encoder_weights: Vec<u8>, device: &Device, resumes: u64) -> Result<Self> {
+        let trained = TrainedVae::from_bytes(&encoder_weights, device, "(the run's encoder)")?;
+        anyhow::ensure!(trained.grid == GridKind::Far, "the flat agent needs the far grid's encoder, got the {} one", trained.grid.name());
+        anyhow::ensure!(trained.config.size == cfg.sim.grids.far.size as usize, "the encoder reads {0}×{0} grids, the simulator makes {1}×{1}", trained.config.size, cfg.sim.grids.far.size);
+        let encoder = GridEncoder::new(trained, device);
+        let t = &cfg.run.train;
+        let obs_dim = encoder.latent() + OBS_EXTRA;
+        let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));
+        let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
+        let mut env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        let curriculum = Curriculum::new(&cfg.run.schedule);
+        env.set_curriculum(curriculum.bound());
+        let mut trainer = Self {
+            replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
+            bounds: action_bounds(env.robot()),
+            rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
+            steps: 0,
+            episodes: 0,
+            curriculum,
+            log: Vec::new(),
+            window: Window::default(),
+            window_start: Instant::now(),
+            wall_before: 0.0,
+            started: Instant::now(),
+            resumes,
+            obs: Vec::new(),
+            returns: vec![0.0; t.envs],
+            encoder,
+            encoder_bytes: encoder_weights,
+            agent,
+            env,
+            cfg,
+        };
+        trainer.reset_envs()?;
+        Ok(trainer)
+    }
+
+    /// New episodes in every env: from `seed + i` at the start, from fresh seeds on resume.
+    fn reset_envs(&mut self) -> Result<()> {
+        let seed = self.cfg.run.train.seed.wrapping_add(self.resumes * RESUME_STRIDE);
+        self.env.set_curriculum(self.curriculum.bound());
+        let robot = self.env.robot().clone();
+        let obs = self.env.reset(seed)?;
+        let latents = self.encoder.encode(&obs.far);
+        observe(&latents, obs, &robot, &mut self.obs);
+        self.returns.fill(0.0);
+        Ok(())
+    }
+
+    /// One vec step and its updates.
+    fn step(&mut self) -> Result<()> {
+        let n = self.env.len();
+        let td3 = &self.cfg.run.td3;
+        let mut normalized = vec![0.0f32; n * ACT_DIM];
+        if self.steps < td3.learning_starts as u64 {
+            normalized.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
+        } else {
+            let noise = Normal::new(0.0, td3.exploration_noise).expect("validated noise std");
+            self.agent.act(&self.obs, &mut normalized);
+            normalized.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
+        }
+        let mut actions = vec![Action::default(); n];
+        to_actions(&normalized, &self.bounds, &mut actions);
+        let robot = self.env.robot().clone();
+        let act_reward = self.cfg.run.flat.act_reward;
+        let out = self.env.step(&actions)?;
+
+        // r_env + r_act, episode bookkeeping and the curriculum.
+        let reward: Vec<f32> = out.reward.iter().zip(&actions).map(|(r, a)| r + act_reward * a.v / robot.v_max).collect();
+        let mut moved = false;
+        for (i, info) in out.info.iter().enumerate() {
+            self.returns[i] += reward[i];
+            if let Some(info) = info {
+                self.window.episode(info, self.returns[i]);
+                self.returns[i] = 0.0;
+                self.episodes += 1;
+                moved |= self.curriculum.record(info.success, &self.cfg.run.schedule);
+            }
+        }
+
+        // Next observations; a finished env's transition ends in its final observation.
+        let mut next = Vec::new();
+        observe(&self.encoder.encode(&out.obs.far), out.obs, &robot, &mut next);
+        let mut next_for_replay = next.clone();
+        let fin = out.final_obs;
+        if !fin.env.is_empty() {
+            let mut last = Vec::new();
+            observe(&self.encoder.encode(&fin.obs.far), &fin.obs, &robot, &mut last);
+            let d = next.len() / n;
+            for (k, &i) in fin.env.iter().enumerate() {
+                next_for_replay[i * d..(i + 1) * d].copy_from_slice(&last[k * d..(k + 1) * d]);
+            }
+        }
+        self.replay.push(&self.obs, &normalized, &reward, &next_for_replay, out.terminated);
+        self.obs = next;
+        if moved {
+            self.env.set_curriculum(self.curriculum.bound());
+        }
+        self.steps += n as u64;
+        self.window.steps += n as u64;
+        if self.steps >= td3.learning_starts as u64 {
+            for _ in 0..n * td3.updates_per_step {
+                let l = self.agent.update(&self.replay);
+                self.window.losses(l.critic, l.actor);
+                self.window.updates += 1;
+            }
+        }
+        Ok(())
+    }
+
+    /// Wall seconds of training so far, resumed runs included.
+    pub fn wall_s(&self) -> f64 {
+        self.wall_before + self.started.elapsed().as_secs_f64()
+    }
+
+    /// Trains until `until` env transitions, writing a metrics row every `train.log_every`
+    /// and every run file to `dir` every `train.checkpoint_every` and at the end;
+    /// `progress` sees the trainer after every vec step.
+    pub fn train(&mut self, until: u64, dir: &Path, mut progress: impl FnMut(&Self)) -> Result<()> {
+        let (log_every, checkpoint_every) = (self.cfg.run.train.log_every, self.cfg.run.train.checkpoint_every);
+        while self.steps < until {
+            let before = self.steps;
+            self.step()?;
+            if self.steps / log_every > before / log_every {
+                let row = self.window.row(self.steps, self.episodes, self.curriculum.max_geodesic, self.window_start.elapsed().as_secs_f64(), self.wall_s());
+                self.log.push(row);
+                self.window = Window::default();
+                self.window_start = Instant::now();
+            }
+            if self.steps / checkpoint_every > before / checkpoint_every {
+                self.save(dir)?;
+            }
+            progress(self);
+        }
+        self.save(dir)
+    }
+
+    /// Writes every run file to `dir` atomically (see the module docs of [`super`]).
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        write_atomic(&dir.join("config.toml"), self.cfg.to_toml()?.as_bytes())?;
+        write_atomic(&dir.join("encoder.bpk"), &self.encoder_bytes)?;
+        let state = State {
+            steps: self.steps,
+            episodes: self.episodes,
+            updates: self.agent.updates(),
+            replay_head: self.replay.head,
+            replay_len: self.replay.len(),
+            agent_rng: self.agent.rng.clone(),
+            explore_rng: self.rng.clone(),
+            curriculum: self.curriculum.clone(),
+            log: self.log.clone(),
+            resumes: self.resumes,
+            wall_s: self.wall_s(),
+        };
+        let packed = Writer::new([td3_entries(&self.agent)?, replay_entries(&self.replay)].concat())
+            .with_metadata("format", FORMAT)
+            .with_metadata("state", &serde_json::to_string(&state)?)
+            .into_bytes()
+            .context("cannot encode the checkpoint")?;
+        write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
+        write_atomic(&dir.join("metrics.csv"), metrics_csv(&self.log).as_bytes())?;
+        let title = format!("flat agent, {}", self.cfg.sim.world.kind.name());
+        crate::render::chart::save_stack(&learning_curves(&title, &self.log), &dir.join("curves.png"))
+    }
+
+    /// Continues the run in `dir`: its config, encoder and checkpoint; the envs start new
+    /// episodes (those in progress at the checkpoint are lost with the steps after it).
+    pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
+        let (cfg, encoder, reader) = open_run(dir, device)?;
+        let path = dir.join("checkpoint.bpk");
+        let state: State = serde_json::from_str(reader.metadata().get("state").context("no `state` entry")?).with_context(|| format!("{}: invalid `state` entry", path.display()))?;
+        let mut trainer = Self::start(cfg, encoder, device, state.resumes + 1)?;
+        let ctx = || format!("cannot resume from checkpoint {}", path.display());
+        load_td3(&reader, &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
+        load_replay(&reader, &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
+        trainer.rng = state.explore_rng;
+        trainer.steps = state.steps;
+        trainer.episodes = state.episodes;
+        trainer.curriculum = state.curriculum;
+        trainer.log = state.log;
+        trainer.wall_before = state.wall_s;
+        trainer.reset_envs()?;
+        Ok(trainer)
+    }
+}
+
+/// A run folder's config, encoder weights and checkpoint reader; errors name the file.
+fn open_run(dir: &Path, device: &Device) -> Result<(RunConfig, Vec<u8>, Reader)> {
+    let cfg = RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?;
+    let enc_path = dir.join("encoder.bpk");
+    let encoder = std::fs::read(&enc_path).with_context(|| format!("cannot read the run's encoder {}", enc_path.display()))?;
+    TrainedVae::from_bytes(&encoder, device, &enc_path.display().to_string())?;
+    let path = dir.join("checkpoint.bpk");
+    let open = || -> Result<Reader> {
+        let raw = std::fs::read(&path).context("cannot read the file")?;
+        let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
+        let format = reader.metadata().get("format").context("no `format` entry")?;
+        if format != FORMAT {
+            bail!("format `{format}` is not `{FORMAT}`");
+        }
+        Ok(reader)
+    };
+    let reader = open().with_context(|| format!("cannot load checkpoint {}", path.display()))?;
+    Ok((cfg, encoder, reader))
+}
+
+/// The trained flat agent of the run in `dir`, for evaluation and pictures.
+pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy)> {
+    let (cfg, encoder_bytes, reader) = open_run(dir, device)?;
+    let trained = TrainedVae::from_bytes(&encoder_bytes, device, "(the run's encoder)")?;
+    let encoder = GridEncoder::new(trained, device);
+    let mut agent = Td3::new(cfg.run.td3.clone(), encoder.latent() + OBS_EXTRA, ACT_DIM, device, 0);
+    load_td3(&reader, &mut agent, 0, Pcg64Mcg::seed_from_u64(0)).with_context(|| format!("cannot load checkpoint {}", dir.join("checkpoint.bpk").display()))?;
+    let robot = crate::sim::robot::RobotParams::from_config(&cfg.sim);
+    Ok((cfg, FlatPolicy::new(encoder, agent, robot)))
+}

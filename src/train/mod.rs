@@ -1,0 +1,309 @@
+//! Training runs of the navigation agents: the run config, the curriculum, the metrics and
+//! the run folder, shared by the flat agent ([`flat`]) and the hierarchy.
+//!
+//! A run config is one TOML file: the simulator's sections (`[world]`, `[reward]`,
+//! `[episode]`, …) override `configs/default.toml`, and the run's own sections (`agent`,
+//! `[td3]`, `[train]`, `[flat]`, `[schedule]`) override `configs/train.toml`. Both are
+//! embedded; an unknown field or a bad value is an error naming the field and the file.
+//!
+//! A run folder holds:
+//!
+//! | file | content |
+//! | --- | --- |
+//! | `config.toml` | the resolved config (every field), what `--resume` and `eval --run` read |
+//! | `encoder.bpk` | the frozen far VAE the run was trained with |
+//! | `checkpoint.bpk` | networks, Adam state, replay buffer, RNGs, counters, curriculum and metrics |
+//! | `metrics.csv` | one row per `train.log_every` env steps |
+//! | `curves.png` | return and success rate over env steps, raw and Savitzky–Golay smoothed |
+//!
+//! Every file is written atomically, at every `train.checkpoint_every` env steps and at the
+//! end; a killed run loses only the steps after its last checkpoint.
+
+pub mod flat;
+
+use std::collections::VecDeque;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Config, CurriculumConfig, parse_over_defaults};
+use crate::render::chart::{Chart, Series, savitzky_golay};
+use crate::rl::td3::Td3Config;
+use crate::sim::EpisodeInfo;
+
+/// Embedded defaults of the run sections.
+pub const TRAIN_TOML: &str = include_str!("../../configs/train.toml");
+/// Top-level keys that belong to the run rather than to the simulator.
+const RUN_KEYS: [&str; 5] = ["agent", "td3", "train", "flat", "schedule"];
+
+/// Which agent a run trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum AgentKind {
+    /// One TD3 actor over the far latent, velocity and last action (the paper's baseline).
+    Flat,
+}
+
+/// The run's own sections.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSections {
+    pub agent: AgentKind,
+    pub td3: Td3Config,
+    pub train: TrainSettings,
+    pub flat: FlatSettings,
+    pub schedule: CurriculumSchedule,
+}
+
+/// `[train]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainSettings {
+    /// Parallel envs; each vec step adds this many transitions.
+    pub envs: usize,
+    /// Env transitions in total, all envs together; `--steps` overrides.
+    pub steps: u64,
+    /// Env `i` starts seeded `seed + i`; networks `seed + 2³²`, exploration `seed + 2·2³²`.
+    pub seed: u64,
+    /// Env transitions between checkpoints (all run files are rewritten then).
+    pub checkpoint_every: u64,
+    /// Env transitions per row of `metrics.csv`.
+    pub log_every: u64,
+}
+
+/// `[flat]`: the flat agent's reward, as the top layer's: `r_env + r_act`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlatSettings {
+    /// `r_act` per step at full forward speed: `r_act = act_reward · v / v_max`, the paper's
+    /// "small reward correlating with the magnitude of the action, to emphasise doing anything".
+    pub act_reward: f32,
+}
+
+/// `[schedule]`: the paper's curriculum. Targets start close (a bound on the geodesic
+/// start–target distance of new episodes) and the bound moves out by `increment` whenever
+/// the success rate over the last `window` episodes reaches `success_threshold`; past
+/// `release_at` the bound is dropped.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurriculumSchedule {
+    /// First bound, m; leave out for no curriculum.
+    pub start_max_geodesic: Option<f32>,
+    pub increment: f32,
+    pub success_threshold: f64,
+    pub window: usize,
+    pub release_at: f32,
+}
+
+/// A complete run config.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    pub sim: Config,
+    pub run: RunSections,
+}
+
+impl RunConfig {
+    /// Reads a run config file.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {}", path.display()))?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Parses `text` (named `origin` in errors) over both embedded defaults.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
+        let user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
+        let (run, sim): (toml::Table, toml::Table) = user.into_iter().partition(|(k, _)| RUN_KEYS.contains(&k.as_str()));
+        let sim = Config::from_toml_str(&toml::to_string(&sim)?, origin)?;
+        let run: RunSections = parse_over_defaults(TRAIN_TOML, &toml::to_string(&run)?, origin)?;
+        let cfg = Self { sim, run };
+        cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.run.td3.validate()?;
+        let (t, s) = (&self.run.train, &self.run.schedule);
+        anyhow::ensure!(t.envs > 0, "field `train.envs` must be >= 1");
+        anyhow::ensure!(t.checkpoint_every > 0, "field `train.checkpoint_every` must be >= 1");
+        anyhow::ensure!(t.log_every > 0, "field `train.log_every` must be >= 1");
+        anyhow::ensure!(s.window > 0, "field `schedule.window` must be >= 1");
+        anyhow::ensure!(s.increment > 0.0, "field `schedule.increment` must be > 0");
+        anyhow::ensure!((0.0..=1.0).contains(&s.success_threshold), "field `schedule.success_threshold` must be in [0, 1]");
+        Ok(())
+    }
+
+    /// Every field, as one TOML file that [`RunConfig::load`] reads back.
+    pub fn to_toml(&self) -> Result<String> {
+        let mut table = toml::Table::try_from(&self.sim)?;
+        table.extend(toml::Table::try_from(&self.run)?);
+        Ok(format!("# Resolved run config: every field, as this run used it.\n{}", toml::to_string(&table)?))
+    }
+}
+
+/// The state of the curriculum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Curriculum {
+    /// The current bound, m; `None` once released (or without a curriculum).
+    pub max_geodesic: Option<f32>,
+    /// Outcomes of the latest episodes since the last change, at most `window`.
+    recent: VecDeque<bool>,
+}
+
+impl Curriculum {
+    pub fn new(schedule: &CurriculumSchedule) -> Self {
+        Self { max_geodesic: schedule.start_max_geodesic, recent: VecDeque::new() }
+    }
+
+    /// The bound for newly drawn episodes.
+    pub fn bound(&self) -> CurriculumConfig {
+        CurriculumConfig { min_geodesic: None, max_geodesic: self.max_geodesic }
+    }
+
+    /// Records one finished episode; true when the bound moved.
+    pub fn record(&mut self, success: bool, schedule: &CurriculumSchedule) -> bool {
+        let Some(bound) = self.max_geodesic else { return false };
+        self.recent.push_back(success);
+        if self.recent.len() > schedule.window {
+            self.recent.pop_front();
+        }
+        let rate = self.recent.iter().filter(|&&s| s).count() as f64 / schedule.window as f64;
+        if self.recent.len() < schedule.window || rate < schedule.success_threshold {
+            return false;
+        }
+        let next = bound + schedule.increment;
+        self.max_geodesic = (next < schedule.release_at).then_some(next);
+        self.recent.clear();
+        true
+    }
+}
+
+/// One row of `metrics.csv`: the episodes that ended and the updates made since the row
+/// before.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricsRow {
+    pub step: u64,
+    /// Episodes ended in total.
+    pub episodes: u64,
+    pub success_rate: f64,
+    /// Mean return of the ended episodes (`r_env + r_act`).
+    pub mean_return: f64,
+    pub collision_rate: f64,
+    pub timeout_rate: f64,
+    pub critic_loss: f64,
+    pub actor_loss: f64,
+    pub env_steps_per_sec: f64,
+    pub updates_per_sec: f64,
+    /// The curriculum's bound, m (empty once released).
+    pub max_geodesic: Option<f32>,
+    pub wall_s: f64,
+}
+
+impl MetricsRow {
+    pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,updates_per_sec,max_geodesic,wall_s";
+
+    pub fn csv(&self) -> String {
+        format!(
+            "{},{},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.1},{:.1},{},{:.1}",
+            self.step,
+            self.episodes,
+            self.success_rate,
+            self.mean_return,
+            self.collision_rate,
+            self.timeout_rate,
+            self.critic_loss,
+            self.actor_loss,
+            self.env_steps_per_sec,
+            self.updates_per_sec,
+            self.max_geodesic.map_or(String::new(), |g| format!("{g:.2}")),
+            self.wall_s
+        )
+    }
+}
+
+/// What happened since the last metrics row.
+#[derive(Debug, Clone, Default)]
+pub struct Window {
+    episodes: u64,
+    successes: u64,
+    collisions: u64,
+    timeouts: u64,
+    return_sum: f64,
+    critic_sum: f64,
+    critic_n: u64,
+    actor_sum: f64,
+    actor_n: u64,
+    pub steps: u64,
+    pub updates: u64,
+}
+
+impl Window {
+    pub fn episode(&mut self, info: &EpisodeInfo, episode_return: f32) {
+        self.episodes += 1;
+        self.successes += info.success as u64;
+        self.collisions += info.collision as u64;
+        self.timeouts += info.timeout as u64;
+        self.return_sum += episode_return as f64;
+    }
+
+    pub fn losses(&mut self, critic: f32, actor: Option<f32>) {
+        self.critic_sum += critic as f64;
+        self.critic_n += 1;
+        if let Some(a) = actor {
+            self.actor_sum += a as f64;
+            self.actor_n += 1;
+        }
+    }
+
+    /// The row closing this window, `seconds` after it opened.
+    pub fn row(&self, step: u64, episodes: u64, max_geodesic: Option<f32>, seconds: f64, wall_s: f64) -> MetricsRow {
+        let per = |x: f64, n: u64| if n == 0 { f64::NAN } else { x / n as f64 };
+        MetricsRow {
+            step,
+            episodes,
+            success_rate: per(self.successes as f64, self.episodes),
+            mean_return: per(self.return_sum, self.episodes),
+            collision_rate: per(self.collisions as f64, self.episodes),
+            timeout_rate: per(self.timeouts as f64, self.episodes),
+            critic_loss: per(self.critic_sum, self.critic_n),
+            actor_loss: per(self.actor_sum, self.actor_n),
+            env_steps_per_sec: self.steps as f64 / seconds.max(1e-9),
+            updates_per_sec: self.updates as f64 / seconds.max(1e-9),
+            max_geodesic,
+            wall_s,
+        }
+    }
+}
+
+/// Points per Savitzky–Golay window of the learning curves (odd), and its degree.
+const SMOOTH_WINDOW: usize = 21;
+const SMOOTH_ORDER: usize = 2;
+
+/// `metrics.csv` of `rows`.
+pub fn metrics_csv(rows: &[MetricsRow]) -> String {
+    let mut s = format!("{}\n", MetricsRow::HEADER);
+    for r in rows {
+        s += &r.csv();
+        s.push('\n');
+    }
+    s
+}
+
+/// The learning curves: mean return and success rate over env steps, raw and smoothed.
+pub fn learning_curves(title: &str, rows: &[MetricsRow]) -> Vec<Chart> {
+    let chart = |name: &str, f: fn(&MetricsRow) -> f64| {
+        let rows: Vec<&MetricsRow> = rows.iter().filter(|r| f(r).is_finite()).collect();
+        let y: Vec<f64> = rows.iter().map(|r| f(r)).collect();
+        let x: Vec<f64> = rows.iter().map(|r| r.step as f64).collect();
+        let smooth = savitzky_golay(&y, SMOOTH_WINDOW, SMOOTH_ORDER);
+        Chart {
+            title: format!("{title}: {name}"),
+            x_label: "env steps".into(),
+            series: vec![
+                Series { name: format!("{name} (raw)"), color: [170, 190, 235], points: x.iter().copied().zip(y).collect() },
+                Series { name: format!("{name} (Savitzky-Golay)"), color: [30, 90, 220], points: x.into_iter().zip(smooth).collect() },
+            ],
+        }
+    };
+    vec![chart("mean return", |r| r.mean_return), chart("success rate", |r| r.success_rate)]
+}
