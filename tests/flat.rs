@@ -97,7 +97,7 @@ fn a_run_killed_with_sigkill_resumes_from_its_last_checkpoint() {
     assert_eq!(&steps[..saved.len()], &saved[..], "rows before the checkpoint are kept as they were");
     assert!(steps.windows(2).all(|w| w[0] < w[1]) && *steps.last().unwrap() == 6000, "{steps:?}");
     assert_eq!(std::fs::read_to_string(run.join("config.toml")).unwrap(), saved_config);
-    for f in ["checkpoint.bpk", "encoder.bpk", "curves.png"] {
+    for f in ["checkpoint.bpk", "policy.bpk", "encoder.bpk", "curves.png"] {
         assert!(run.join(f).is_file(), "{f} missing");
     }
 
@@ -112,4 +112,16 @@ fn a_run_killed_with_sigkill_resumes_from_its_last_checkpoint() {
 
     let out = hrlnav(&["eval", "--agent", "flat", "--run", dir.join("nothing").to_str().unwrap()]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not a run folder"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn regression_a_metrics_row_without_episodes_survives_the_checkpoint_json() {
+    // JSON has no NaN; a window in which no episode ended once made resuming fail with
+    // "invalid type: null, expected f64".
+    let row = hrlnav::train::Window::default().row(400, 0, Some(2.0), 1.0, 1.0);
+    assert!(row.success_rate.is_nan());
+    let back: hrlnav::train::MetricsRow = serde_json::from_str(&serde_json::to_string(&row).unwrap()).unwrap();
+    assert!(back.success_rate.is_nan() && back.critic_loss.is_nan());
+    assert_eq!((back.step, back.max_geodesic), (400, Some(2.0)));
+    assert!(row.csv().starts_with("400,0,,,,,,,"), "{}", row.csv());
 }

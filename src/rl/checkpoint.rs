@@ -106,10 +106,16 @@ pub fn entry(reader: &Reader, name: &str) -> Result<Vec<u8>> {
     reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"))
 }
 
-/// Restores what [`td3_entries`] saved into `agent` (built with the same config).
-pub fn load_td3(reader: &Reader, agent: &mut Td3, updates: u64, rng: Pcg64Mcg) -> Result<()> {
+/// Restores the networks alone (entry `nets`) into `agent` (built with the same config).
+pub fn load_nets(reader: &Reader, agent: &mut Td3) -> Result<()> {
     let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, "nets")?)));
     agent.nets.load_from(&mut store).context("entry `nets` does not fit the configured networks")?;
+    Ok(())
+}
+
+/// Restores what [`td3_entries`] saved into `agent` (built with the same config).
+pub fn load_td3(reader: &Reader, agent: &mut Td3, updates: u64, rng: Pcg64Mcg) -> Result<()> {
+    load_nets(reader, agent)?;
     let optim = |name: &str, o: burn::optim::ModuleOptimizer| -> Result<_> {
         o.from_bytes(Bytes::from_bytes_vec(entry(reader, name)?)).with_context(|| format!("invalid entry `{name}`"))
     };

@@ -22,7 +22,7 @@ use super::{Curriculum, MetricsRow, RunConfig, Window, learning_curves, metrics_
 use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
 use crate::fsutil::write_atomic;
 use crate::rl::ActionBounds;
-use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::sim::sensor::gpu::GridReadback;
@@ -32,6 +32,8 @@ use crate::vae::{GridEncoder, GridKind, TrainedVae};
 
 /// Value of the checkpoint's `format` metadata entry.
 pub const FORMAT: &str = "hrlnav-flat-checkpoint/1";
+/// Value of the policy file's `format` metadata entry.
+pub const POLICY_FORMAT: &str = "hrlnav-flat-policy/1";
 const SEED_STRIDE: u64 = 1 << 32;
 /// A resumed run's envs start new episodes from seeds `seed + (k + 1)·2⁴⁰` (`k` = resumes
 /// before), far from the first start's `seed + i` and from evaluation seeds.
@@ -246,6 +248,9 @@ impl FlatTrainer {
             .into_bytes()
             .context("cannot encode the checkpoint")?;
         write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
+        let nets = td3_entries(&self.agent)?.into_iter().filter(|t| t.name == "nets").collect();
+        let policy = Writer::new(nets).with_metadata("format", POLICY_FORMAT).into_bytes().context("cannot encode the policy")?;
+        write_atomic(&dir.join("policy.bpk"), &policy)?;
         write_atomic(&dir.join("metrics.csv"), metrics_csv(&self.log).as_bytes())?;
         let title = format!("flat agent, {}", self.cfg.sim.world.kind.name());
         crate::render::chart::save_stack(&learning_curves(&title, &self.log), &dir.join("curves.png"))
@@ -254,7 +259,7 @@ impl FlatTrainer {
     /// Continues the run in `dir`: its config, encoder and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
     pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
-        let (cfg, encoder, reader) = open_run(dir, device)?;
+        let (cfg, encoder, reader) = open_run(dir, device, "checkpoint.bpk", FORMAT)?;
         let path = dir.join("checkpoint.bpk");
         let state: State = serde_json::from_str(reader.metadata().get("state").context("no `state` entry")?).with_context(|| format!("{}: invalid `state` entry", path.display()))?;
         let mut trainer = Self::start(cfg, encoder, device, state.resumes + 1)?;
@@ -272,33 +277,35 @@ impl FlatTrainer {
     }
 }
 
-/// A run folder's config, encoder weights and checkpoint reader; errors name the file.
-fn open_run(dir: &Path, device: &Device) -> Result<(RunConfig, Vec<u8>, Reader)> {
+/// A run folder's config, encoder weights and the reader of `file` (of format `format`);
+/// errors name the file.
+fn open_run(dir: &Path, device: &Device, file: &str, format: &str) -> Result<(RunConfig, Vec<u8>, Reader)> {
     let cfg = RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?;
     let enc_path = dir.join("encoder.bpk");
     let encoder = std::fs::read(&enc_path).with_context(|| format!("cannot read the run's encoder {}", enc_path.display()))?;
     TrainedVae::from_bytes(&encoder, device, &enc_path.display().to_string())?;
-    let path = dir.join("checkpoint.bpk");
+    let path = dir.join(file);
     let open = || -> Result<Reader> {
         let raw = std::fs::read(&path).context("cannot read the file")?;
         let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
-        let format = reader.metadata().get("format").context("no `format` entry")?;
-        if format != FORMAT {
-            bail!("format `{format}` is not `{FORMAT}`");
+        let found = reader.metadata().get("format").context("no `format` entry")?;
+        if found != format {
+            bail!("format `{found}` is not `{format}`");
         }
         Ok(reader)
     };
-    let reader = open().with_context(|| format!("cannot load checkpoint {}", path.display()))?;
+    let reader = open().with_context(|| format!("cannot load {}", path.display()))?;
     Ok((cfg, encoder, reader))
 }
 
-/// The trained flat agent of the run in `dir`, for evaluation and pictures.
+/// The trained flat agent of the run in `dir` (`policy.bpk`: the networks alone, small
+/// enough to commit), for evaluation and pictures.
 pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy)> {
-    let (cfg, encoder_bytes, reader) = open_run(dir, device)?;
+    let (cfg, encoder_bytes, reader) = open_run(dir, device, "policy.bpk", POLICY_FORMAT)?;
     let trained = TrainedVae::from_bytes(&encoder_bytes, device, "(the run's encoder)")?;
     let encoder = GridEncoder::new(trained, device);
     let mut agent = Td3::new(cfg.run.td3.clone(), encoder.latent() + OBS_EXTRA, ACT_DIM, device, 0);
-    load_td3(&reader, &mut agent, 0, Pcg64Mcg::seed_from_u64(0)).with_context(|| format!("cannot load checkpoint {}", dir.join("checkpoint.bpk").display()))?;
+    load_nets(&reader, &mut agent).with_context(|| format!("cannot load {}", dir.join("policy.bpk").display()))?;
     let robot = crate::sim::robot::RobotParams::from_config(&cfg.sim);
     Ok((cfg, FlatPolicy::new(encoder, agent, robot)))
 }

@@ -13,6 +13,7 @@
 //! | `config.toml` | the resolved config (every field), what `--resume` and `eval --run` read |
 //! | `encoder.bpk` | the frozen far VAE the run was trained with |
 //! | `checkpoint.bpk` | networks, Adam state, replay buffer, RNGs, counters, curriculum and metrics |
+//! | `policy.bpk` | the networks alone (what `eval` and `render` load; small enough to commit) |
 //! | `metrics.csv` | one row per `train.log_every` env steps |
 //! | `curves.png` | return and success rate over env steps, raw and Savitzky–Golay smoothed |
 //!
@@ -178,19 +179,39 @@ impl Curriculum {
     }
 }
 
+/// JSON has no NaN: a figure with nothing to average over (no episode ended in a window)
+/// is stored as `null`.
+mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() { s.serialize_f64(*x) } else { s.serialize_none() }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
 /// One row of `metrics.csv`: the episodes that ended and the updates made since the row
-/// before.
+/// before; rates and means are NaN (empty in the CSV) when no episode ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MetricsRow {
     pub step: u64,
     /// Episodes ended in total.
     pub episodes: u64,
+    #[serde(with = "nan_as_null")]
     pub success_rate: f64,
     /// Mean return of the ended episodes (`r_env + r_act`).
+    #[serde(with = "nan_as_null")]
     pub mean_return: f64,
+    #[serde(with = "nan_as_null")]
     pub collision_rate: f64,
+    #[serde(with = "nan_as_null")]
     pub timeout_rate: f64,
+    #[serde(with = "nan_as_null")]
     pub critic_loss: f64,
+    #[serde(with = "nan_as_null")]
     pub actor_loss: f64,
     pub env_steps_per_sec: f64,
     pub updates_per_sec: f64,
@@ -203,16 +224,17 @@ impl MetricsRow {
     pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,updates_per_sec,max_geodesic,wall_s";
 
     pub fn csv(&self) -> String {
+        let f = |x: f64, digits: usize| if x.is_finite() { format!("{x:.digits$}") } else { String::new() };
         format!(
-            "{},{},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.1},{:.1},{},{:.1}",
+            "{},{},{},{},{},{},{},{},{:.1},{:.1},{},{:.1}",
             self.step,
             self.episodes,
-            self.success_rate,
-            self.mean_return,
-            self.collision_rate,
-            self.timeout_rate,
-            self.critic_loss,
-            self.actor_loss,
+            f(self.success_rate, 4),
+            f(self.mean_return, 4),
+            f(self.collision_rate, 4),
+            f(self.timeout_rate, 4),
+            f(self.critic_loss, 5),
+            f(self.actor_loss, 5),
             self.env_steps_per_sec,
             self.updates_per_sec,
             self.max_geodesic.map_or(String::new(), |g| format!("{g:.2}")),
