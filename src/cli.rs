@@ -76,6 +76,9 @@ enum Command {
         /// encoder (on the CPU), and report its share.
         #[arg(long, value_enum)]
         encoder: Option<GridKind>,
+        /// Weights for `--encoder` (a `vae.bpk` of `train-vae`) instead of the shipped ones.
+        #[arg(long, requires = "encoder")]
+        encoder_weights: Option<PathBuf>,
         /// One JSON line instead of a table.
         #[arg(long)]
         json: bool,
@@ -300,10 +303,19 @@ fn make_env(s: &Setup, n: u32, readback: GridReadback) -> Result<VecEnv> {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Bench { common, envs, steps, seed, device_grids, encoder, json } => {
+        Command::Bench { common, envs, steps, seed, device_grids, encoder, encoder_weights, json } => {
             let s = setup(&common)?;
             anyhow::ensure!(!(device_grids && encoder.is_some()), "--encoder reads host grids; leave out --device-grids");
-            let encoder = encoder.map(|g| crate::vae::GridEncoder::shipped(g, &burn::tensor::Device::flex())).transpose()?;
+            let device = burn::tensor::Device::flex();
+            let encoder = match (encoder, &encoder_weights) {
+                (Some(g), Some(path)) => {
+                    let trained = TrainedVae::load(path, &device)?;
+                    anyhow::ensure!(trained.grid == g, "{} holds the {} VAE, not the {} one", path.display(), trained.grid.name(), g.name());
+                    Some(crate::vae::GridEncoder::new(trained, &device))
+                }
+                (Some(g), None) => Some(crate::vae::GridEncoder::shipped(g, &device)?),
+                (None, _) => None,
+            };
             let mut env = make_env(&s, envs.unwrap_or(s.cfg.bench.envs), if device_grids { GridReadback::Device } else { GridReadback::Host })?;
             let steps = steps.unwrap_or(s.cfg.bench.steps) as usize;
             let report = crate::bench::run(&mut env, s.kind.name(), steps, seed.unwrap_or(s.cfg.bench.seed), !device_grids, encoder.as_ref())?;
@@ -373,10 +385,19 @@ fn run(cli: Cli) -> Result<()> {
             let total = steps.unwrap_or(trainer.cfg.run.train.steps);
             let bar = progress(total, "env steps");
             bar.set_position(trainer.steps);
+            let mut rows = trainer.log.len();
             trainer.train(total, &dir, |t| {
                 bar.set_position(t.steps);
-                if let Some(r) = t.log.last() {
-                    bar.set_message(format!("{} episodes, success {:.2}, {:.0} steps/s, {:.0} updates/s", t.episodes, r.success_rate, r.env_steps_per_sec, r.updates_per_sec));
+                if t.log.len() > rows {
+                    rows = t.log.len();
+                    let r = t.log.last().expect("a new row");
+                    let line = format!(
+                        "step {}: {} episodes, success {:.3}, return {:.2}, collision {:.3}, {:.0} env steps/s, {:.0} updates/s, bound {}",
+                        r.step, r.episodes, r.success_rate, r.mean_return, r.collision_rate, r.env_steps_per_sec, r.updates_per_sec,
+                        r.max_geodesic.map_or("none".into(), |g| format!("{g:.1} m"))
+                    );
+                    // Without a terminal (nohup, CI) the bar is hidden: print each row instead.
+                    if bar.is_hidden() { eprintln!("{line}") } else { bar.set_message(line) }
                 }
             })?;
             bar.finish_and_clear();
@@ -572,7 +593,7 @@ fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, dev
 
 fn progress(len: u64, unit: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
-    let template = format!("{{bar:40}} {{pos}}/{{len}} {unit} [{{elapsed_precise}}, eta {{eta}}]");
+    let template = format!("{{bar:40}} {{pos}}/{{len}} {unit} [{{elapsed_precise}}, eta {{eta}}] {{msg}}");
     bar.set_style(ProgressStyle::with_template(&template).expect("valid template"));
     bar
 }
