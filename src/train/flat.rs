@@ -152,7 +152,9 @@ impl FlatTrainer {
         to_actions(&normalized, &self.bounds, &mut actions);
         let robot = self.env.robot().clone();
         let act_reward = self.cfg.run.flat.act_reward;
+        let t_sim = Instant::now();
         let out = self.env.step(&actions)?;
+        self.window.sim_s += t_sim.elapsed().as_secs_f64();
 
         // r_env + r_act, episode bookkeeping and the curriculum.
         let reward: Vec<f32> = out.reward.iter().zip(&actions).map(|(r, a)| r + act_reward * a.v / robot.v_max).collect();
@@ -168,6 +170,7 @@ impl FlatTrainer {
         }
 
         // Next observations; a finished env's transition ends in its final observation.
+        let t_encode = Instant::now();
         let mut next = Vec::new();
         observe(&self.encoder.encode(&out.obs.far), out.obs, &robot, &mut next);
         let mut next_for_replay = next.clone();
@@ -180,6 +183,7 @@ impl FlatTrainer {
                 next_for_replay[i * d..(i + 1) * d].copy_from_slice(&last[k * d..(k + 1) * d]);
             }
         }
+        self.window.encode_s += t_encode.elapsed().as_secs_f64();
         self.replay.push(&self.obs, &normalized, &reward, &next_for_replay, out.terminated);
         self.obs = next;
         if moved {
@@ -188,11 +192,13 @@ impl FlatTrainer {
         self.steps += n as u64;
         self.window.steps += n as u64;
         if self.steps >= td3.learning_starts as u64 {
+            let t_learn = Instant::now();
             for _ in 0..n * td3.updates_per_step {
                 let l = self.agent.update(&self.replay);
                 self.window.losses(l.critic, l.actor);
                 self.window.updates += 1;
             }
+            self.window.learn_s += t_learn.elapsed().as_secs_f64();
         }
         Ok(())
     }

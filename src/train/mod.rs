@@ -218,15 +218,23 @@ pub struct MetricsRow {
     /// The curriculum's bound, m (empty once released).
     pub max_geodesic: Option<f32>,
     pub wall_s: f64,
+    /// Seconds of this window spent in the simulator, the encoder and the learner's updates
+    /// (rows written before these were measured read 0).
+    #[serde(default)]
+    pub sim_s: f64,
+    #[serde(default)]
+    pub encode_s: f64,
+    #[serde(default)]
+    pub learn_s: f64,
 }
 
 impl MetricsRow {
-    pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,updates_per_sec,max_geodesic,wall_s";
+    pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,updates_per_sec,max_geodesic,wall_s,sim_s,encode_s,learn_s";
 
     pub fn csv(&self) -> String {
         let f = |x: f64, digits: usize| if x.is_finite() { format!("{x:.digits$}") } else { String::new() };
         format!(
-            "{},{},{},{},{},{},{},{},{:.1},{:.1},{},{:.1}",
+            "{},{},{},{},{},{},{},{},{:.1},{:.1},{},{:.1},{:.2},{:.2},{:.2}",
             self.step,
             self.episodes,
             f(self.success_rate, 4),
@@ -238,7 +246,10 @@ impl MetricsRow {
             self.env_steps_per_sec,
             self.updates_per_sec,
             self.max_geodesic.map_or(String::new(), |g| format!("{g:.2}")),
-            self.wall_s
+            self.wall_s,
+            self.sim_s,
+            self.encode_s,
+            self.learn_s
         )
     }
 }
@@ -257,6 +268,9 @@ pub struct Window {
     actor_n: u64,
     pub steps: u64,
     pub updates: u64,
+    pub sim_s: f64,
+    pub encode_s: f64,
+    pub learn_s: f64,
 }
 
 impl Window {
@@ -293,6 +307,9 @@ impl Window {
             updates_per_sec: self.updates as f64 / seconds.max(1e-9),
             max_geodesic,
             wall_s,
+            sim_s: self.sim_s,
+            encode_s: self.encode_s,
+            learn_s: self.learn_s,
         }
     }
 }
