@@ -93,9 +93,10 @@ impl Chart {
                 line(&mut img, p, p, 2.0, color);
             }
         }
+        let legend_w = self.series.iter().map(|s| text_width(&font, &s.name)).fold(0.0, f32::max) + 36.0;
         for (k, s) in self.series.iter().enumerate() {
             let y = mt + 8.0 + k as f32 * (TEXT_PX + 4.0);
-            let x = ml + pw - 200.0;
+            let x = ml + pw - legend_w;
             line(&mut img, Vec2::new(x, y + TEXT_PX / 2.0), Vec2::new(x + 20.0, y + TEXT_PX / 2.0), 1.5, Rgb(s.color));
             text(&mut img, &font, &s.name, Vec2::new(x + 26.0, y), INK);
         }
