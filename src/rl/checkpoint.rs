@@ -23,7 +23,7 @@ use super::pendulum::Pendulum;
 use super::replay::ReplayBuffer;
 use super::td3::{Td3, Td3Nets};
 use super::train::{TaskConfig, Trainer};
-use crate::fsutil::write_atomic;
+use crate::fsutil::{read_burnpack, write_atomic};
 
 /// Value of the `format` metadata entry; other values are refused.
 pub const FORMAT: &str = "hrlnav-td3-checkpoint/1";
@@ -160,11 +160,8 @@ pub fn load(path: &Path, device: &Device) -> Result<Trainer> {
 
 fn read(path: &Path, device: &Device) -> Result<Trainer> {
     let raw = std::fs::read(path).context("cannot read the file")?;
-    let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
+    let reader = read_burnpack(raw, FORMAT)?;
     let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
-    if meta("format")? != FORMAT {
-        bail!("format `{}` is not `{FORMAT}`", meta("format")?);
-    }
     let cfg: TaskConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
     let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
     let mut trainer = Trainer::new(cfg, state.seed, device)?;

@@ -10,8 +10,8 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{Context, Result, bail};
-use burn::store::burn_pack::{Bytes, Reader, Writer};
+use anyhow::{Context, Result};
+use burn::store::burn_pack::{Reader, Writer};
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Curriculum, MetricsRow, RunConfig, Window, learning_curves, metrics_csv};
 use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
-use crate::fsutil::write_atomic;
+use crate::fsutil::{read_burnpack, write_atomic};
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
@@ -291,16 +291,7 @@ fn open_run(dir: &Path, device: &Device, file: &str, format: &str) -> Result<(Ru
     let encoder = std::fs::read(&enc_path).with_context(|| format!("cannot read the run's encoder {}", enc_path.display()))?;
     TrainedVae::from_bytes(&encoder, device, &enc_path.display().to_string())?;
     let path = dir.join(file);
-    let open = || -> Result<Reader> {
-        let raw = std::fs::read(&path).context("cannot read the file")?;
-        let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
-        let found = reader.metadata().get("format").context("no `format` entry")?;
-        if found != format {
-            bail!("format `{found}` is not `{format}`");
-        }
-        Ok(reader)
-    };
-    let reader = open().with_context(|| format!("cannot load {}", path.display()))?;
+    let reader = std::fs::read(&path).context("cannot read the file").and_then(|raw| read_burnpack(raw, format)).with_context(|| format!("cannot load {}", path.display()))?;
     Ok((cfg, encoder, reader))
 }
 

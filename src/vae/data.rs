@@ -18,14 +18,14 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use burn::store::burn_pack::{Bytes, DType, Reader, Tensor as PackTensor, Writer};
+use burn::store::burn_pack::{Bytes, DType, Tensor as PackTensor, Writer};
 use serde::{Deserialize, Serialize};
 
 use super::{GridKind, class_value, occupancy_class};
 use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
 use crate::config::{Config, WorldKind};
-use crate::fsutil::write_atomic;
+use crate::fsutil::{read_burnpack, write_atomic};
 use crate::sim::sensor::GRID_CHANNELS;
 use crate::sim::{Action, VecEnv};
 
@@ -152,11 +152,8 @@ impl GridSet {
 
     fn read(path: &Path) -> Result<Self> {
         let raw = std::fs::read(path).context("cannot read the file (make one with `hrlnav collect-grids`)")?;
-        let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
+        let reader = read_burnpack(raw, FORMAT)?;
         let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
-        if meta("format")? != FORMAT {
-            bail!("format `{}` is not `{FORMAT}`", meta("format")?);
-        }
         let info: CollectInfo = serde_json::from_str(meta("info")?).context("invalid `info` entry")?;
         let entry = |name: &str, len: usize| -> Result<Vec<u8>> {
             let v = reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"))?;

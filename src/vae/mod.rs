@@ -14,13 +14,13 @@ pub mod train;
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use burn::module::{Module, ModuleMapper, Param};
 use rand::Rng;
 use rand_pcg::Pcg64Mcg;
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
-use burn::store::burn_pack::{Bytes, Reader};
+use burn::store::burn_pack::Bytes;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::activation::{log_softmax, relu, softplus};
 use burn::tensor::{Device, Tensor, TensorData};
@@ -407,11 +407,8 @@ impl TrainedVae {
     }
 
     fn parse(raw: &[u8], device: &Device) -> Result<Self> {
-        let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw.to_vec())).context("not a burnpack file, or a damaged one")?;
+        let reader = crate::fsutil::read_burnpack(raw.to_vec(), WEIGHTS_FORMAT)?;
         let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
-        if meta("format")? != WEIGHTS_FORMAT {
-            bail!("format `{}` is not `{WEIGHTS_FORMAT}`", meta("format")?);
-        }
         let grid: GridKind = serde_json::from_value(serde_json::Value::String(meta("grid")?.clone())).context("invalid `grid` entry")?;
         let config: VaeConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
         config.validate()?;

@@ -18,7 +18,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::store::burn_pack::{Bytes, DType, Reader, Tensor as PackTensor, Writer};
+use burn::store::burn_pack::{Bytes, DType, Tensor as PackTensor, Writer};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::SeedableRng;
@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use super::data::{CollectInfo, GridSet};
 use super::{GridKind, Quality, TrainedVae, Vae, VaeConfig, loss};
-use crate::fsutil::write_atomic;
+use crate::fsutil::{read_burnpack, write_atomic};
 use crate::render::chart::{Chart, Series};
 use crate::sim::sensor::GRID_CHANNELS;
 
@@ -271,11 +271,8 @@ impl VaeTrainer {
 
     fn read(path: &Path, device: &Device) -> Result<Self> {
         let raw = std::fs::read(path).context("cannot read the file")?;
-        let reader = Reader::from_bytes(Bytes::from_bytes_vec(raw)).context("not a burnpack file, or a damaged one")?;
+        let reader = read_burnpack(raw, CHECKPOINT_FORMAT)?;
         let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
-        if meta("format")? != CHECKPOINT_FORMAT {
-            bail!("format `{}` is not `{CHECKPOINT_FORMAT}`", meta("format")?);
-        }
         let cfg: VaeTrainConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
         cfg.validate()?;
         let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
