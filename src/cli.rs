@@ -8,6 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
+use crate::agent::flat::FlatPolicy;
 use crate::train::flat::{FlatTrainer, load_policy};
 use crate::config::{BackendKind, Config, WorldKind};
 use crate::sim::sensor::gpu::GridReadback;
@@ -264,15 +265,14 @@ fn setup(common: &Common) -> Result<Setup> {
     Ok(Setup { cfg, kind })
 }
 
-/// The simulator setup and policy for `agent`: the random walker on `common`'s config, or
-/// a trained agent on its run's config (whose world family `--env` may change).
-fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>) -> Result<(Setup, Box<dyn Policy>)> {
+/// The simulator setup and, for a trained agent, its policy: the random walker runs on
+/// `common`'s config (`None`: the caller seeds one per run), a trained agent on its run's
+/// config (whose world family `--env` may change).
+fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>) -> Result<(Setup, Option<FlatPolicy>)> {
     match agent {
         AgentKind::Random => {
             anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker needs none");
-            let s = setup(common)?;
-            let policy = Box::new(RandomWalker::new(&crate::sim::robot::RobotParams::from_config(&s.cfg), 0));
-            Ok((s, policy))
+            Ok((setup(common)?, None))
         }
         AgentKind::Flat => {
             let run = run.context("--agent flat needs --run DIR (a folder written by `hrlnav train`)")?;
@@ -284,8 +284,16 @@ fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>)
             let kind = common.env.unwrap_or(sim.world.kind);
             // Evaluation draws from the whole distribution: no curriculum.
             sim.curriculum = Default::default();
-            Ok((Setup { cfg: sim, kind }, Box::new(policy)))
+            Ok((Setup { cfg: sim, kind }, Some(policy)))
         }
+    }
+}
+
+/// The trained policy, or the random walker seeded `seed`.
+fn policy_or_walker(trained: Option<FlatPolicy>, env: &VecEnv, seed: u64) -> Box<dyn Policy> {
+    match trained {
+        Some(p) => Box::new(p),
+        None => Box::new(RandomWalker::new(env.robot(), seed)),
     }
 }
 
@@ -326,14 +334,12 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Eval { common, agent, run, trials, seed, envs, png, json } => {
-            let (s, mut policy) = agent_setup(&common, agent, run.as_deref())?;
+            let (s, trained) = agent_setup(&common, agent, run.as_deref())?;
             let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
             anyhow::ensure!(trials > 0, "--trials must be at least 1");
             let seed = seed.unwrap_or(s.cfg.eval.seed);
             let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32), GridReadback::Host)?;
-            if agent == AgentKind::Random {
-                policy = Box::new(RandomWalker::new(env.robot(), seed));
-            }
+            let mut policy = policy_or_walker(trained, &env, seed);
             let bar = if json { ProgressBar::hidden() } else { progress(trials as u64, "episodes") };
             let (episodes, first) = run_trials(&mut env, policy.as_mut(), trials, seed, || bar.inc(1))?;
             bar.finish_and_clear();
@@ -348,14 +354,17 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Render { common, agent, run, seed, episodes, out, grids } => {
-            let (s, mut policy) = agent_setup(&common, agent, run.as_deref())?;
+            let (s, trained) = agent_setup(&common, agent, run.as_deref())?;
             let mut env = make_env(&s, 1, GridReadback::Host)?;
+            let mut trained = trained.map(|p| Box::new(p) as Box<dyn Policy>);
             for k in 0..episodes.max(1) {
                 let seed = seed + k as u64;
-                if agent == AgentKind::Random {
-                    policy = Box::new(RandomWalker::new(env.robot(), seed));
-                }
-                let (_, first) = run_trials(&mut env, policy.as_mut(), 1, seed, || {})?;
+                let mut walker = RandomWalker::new(env.robot(), seed);
+                let policy: &mut dyn Policy = match trained.as_mut() {
+                    Some(p) => p.as_mut(),
+                    None => &mut walker,
+                };
+                let (_, first) = run_trials(&mut env, policy, 1, seed, || {})?;
                 let path = if episodes > 1 { numbered(&out, k) } else { out.clone() };
                 save_recorded(&env, &first, grids, &path)?;
                 let i = first.info;

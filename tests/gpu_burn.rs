@@ -4,26 +4,24 @@
 
 mod common;
 
-use common::{gpu_or_skip, random_pose, rng, world};
+use common::{gpu_or_skip, gpu_sensed, random_pose, rng, world};
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::RobotState;
-use hrlnav::sim::sensor::gpu::{GpuSensor, GridReadback};
-use hrlnav::sim::sensor::{Observations, Rows, SensorBackend, SensorSpec};
+use hrlnav::sim::sensor::{Rows, SensorBackend};
 use hrlnav::world::World;
 
 #[test]
 fn gpu_grids_become_burn_tensors_on_the_shared_device() {
     let Some(ctx) = gpu_or_skip("gpu_grids_become_burn_tensors_on_the_shared_device") else { return };
     let cfg = Config::default();
-    let spec = SensorSpec::from_config(&cfg).unwrap();
-    let mut sensor = GpuSensor::new(spec.clone(), ctx.clone(), GridReadback::Host).unwrap();
     let mut rng = rng(11);
     let worlds: Vec<World> = (0..6).map(|s| world(&cfg, WorldKind::Mazes, 40 + s)).collect();
     let mut states: Vec<RobotState> = worlds.iter().map(|w| random_pose(w, &cfg, &mut rng)).collect();
-    let mut obs = Observations::new(worlds.len(), &spec);
-    sensor.worlds_changed(&worlds, Rows::All).unwrap();
+    let (mut sensor, mut obs) = gpu_sensed(&cfg, &ctx, &worlds, &states);
     for round in 0..2 {
-        sensor.sense(&worlds, &states, Rows::All, &mut obs).unwrap();
+        if round > 0 {
+            sensor.sense(&worlds, &states, Rows::All, &mut obs).unwrap();
+        }
         let (far, near) = sensor.grid_tensors().unwrap();
         assert_eq!(far.dims(), [6, 2, 64, 64]);
         assert_eq!(near.dims(), [6, 2, 32, 32]);

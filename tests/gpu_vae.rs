@@ -5,11 +5,9 @@
 mod common;
 
 use burn::tensor::Device;
-use common::{gpu_or_skip, random_pose, rng, world};
+use common::{gpu_or_skip, gpu_sensed, random_pose, rng, world};
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::RobotState;
-use hrlnav::sim::sensor::gpu::{GpuSensor, GridReadback};
-use hrlnav::sim::sensor::{Observations, Rows, SensorBackend, SensorSpec};
 use hrlnav::vae::{GridEncoder, GridKind};
 use hrlnav::world::World;
 
@@ -17,14 +15,10 @@ use hrlnav::world::World;
 fn gpu_encoders_agree_with_the_cpu_reference() {
     let Some(ctx) = gpu_or_skip("gpu_encoders_agree_with_the_cpu_reference") else { return };
     let cfg = Config::default();
-    let spec = SensorSpec::from_config(&cfg).unwrap();
-    let mut sensor = GpuSensor::new(spec.clone(), ctx.clone(), GridReadback::Host).unwrap();
     let mut rng = rng(21);
     let worlds: Vec<World> = (0..16).map(|s| world(&cfg, if s % 2 == 0 { WorldKind::Rooms } else { WorldKind::Mazes }, 70 + s)).collect();
     let states: Vec<RobotState> = worlds.iter().map(|w| random_pose(w, &cfg, &mut rng)).collect();
-    let mut obs = Observations::new(worlds.len(), &spec);
-    sensor.worlds_changed(&worlds, Rows::All).unwrap();
-    sensor.sense(&worlds, &states, Rows::All, &mut obs).unwrap();
+    let (sensor, obs) = gpu_sensed(&cfg, &ctx, &worlds, &states);
     let (far, near) = sensor.grid_tensors().unwrap();
     let gpu = ctx.burn_device().unwrap();
     for (kind, tensor, host) in [(GridKind::Far, far, &obs.far), (GridKind::Near, near, &obs.near)] {

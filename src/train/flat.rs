@@ -96,9 +96,8 @@ impl FlatTrainer {
         let obs_dim = encoder.latent() + OBS_EXTRA;
         let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));
         let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
-        let mut env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
         let curriculum = Curriculum::new(&cfg.run.schedule);
-        env.set_curriculum(curriculum.bound());
         let mut trainer = Self {
             replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
             bounds: action_bounds(env.robot()),

@@ -5,6 +5,8 @@ use glam::Vec2;
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::gpu::{AdapterChoice, GpuContext};
 use hrlnav::sim::RobotState;
+use hrlnav::sim::sensor::gpu::{GpuSensor, GridReadback};
+use hrlnav::sim::sensor::{Observations, Rows, SensorBackend, SensorSpec};
 use hrlnav::world::accel::AccelGrid;
 use hrlnav::world::geometry::{Pose, Rect, Segment};
 use hrlnav::world::{World, WorldParams};
@@ -48,6 +50,16 @@ pub fn box_world(w: f32, h: f32, extra: &[Rect], start: Vec2, target: Vec2) -> W
     }
 }
 
+
+/// A GPU sensor (host readback) with `worlds` uploaded, after one `sense` of `states`.
+pub fn gpu_sensed(cfg: &Config, ctx: &GpuContext, worlds: &[World], states: &[RobotState]) -> (GpuSensor, Observations) {
+    let spec = SensorSpec::from_config(cfg).unwrap();
+    let mut sensor = GpuSensor::new(spec.clone(), ctx.clone(), GridReadback::Host).unwrap();
+    let mut obs = Observations::new(worlds.len(), &spec);
+    sensor.worlds_changed(worlds, Rows::All).unwrap();
+    sensor.sense(worlds, states, Rows::All, &mut obs).unwrap();
+    (sensor, obs)
+}
 
 /// A random collision-free pose in `world`, sometimes right next to a wall or the pole.
 pub fn random_pose(world: &World, cfg: &Config, rng: &mut impl Rng) -> RobotState {
