@@ -8,8 +8,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
-use crate::agent::flat::FlatPolicy;
-use crate::train::flat::{FlatTrainer, load_policy};
+use crate::train::flat::FlatTrainer;
+use crate::train::hrl::HrlTrainer;
+use crate::train::{AgentKind as TrainedAgent, RunTrainer};
 use crate::config::{BackendKind, Config, WorldKind};
 use crate::sim::sensor::gpu::GridReadback;
 use crate::sim::sensor::open_backend;
@@ -35,6 +36,8 @@ enum AgentKind {
     Random,
     /// The flat TD3 agent of a training run (`--run`).
     Flat,
+    /// The three-layer hierarchy of a training run (`--run`).
+    Hrl,
 }
 
 /// Tasks `hrlnav td3` can learn.
@@ -208,6 +211,22 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The paper's Table 1 beside ours: the random walker, the flat agent and the hierarchy
+    /// in rooms and mazes, success and SPL, every cell evaluated on the same trials; writes
+    /// Markdown (`--out`) and the evaluations as JSON beside it.
+    Report {
+        /// Folder holding the run folders `flat/<world>/` and `hrl/<world>/`.
+        #[arg(long, default_value = "results")]
+        results: PathBuf,
+        /// Trials per cell; defaults to `eval.trials` (1000).
+        #[arg(long)]
+        trials: Option<u32>,
+        /// First evaluation seed; defaults to `eval.seed`.
+        #[arg(long)]
+        seed: Option<u64>,
+        #[arg(long, default_value = "results/table.md")]
+        out: PathBuf,
+    },
     /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
     Td3 {
         #[arg(long, value_enum)]
@@ -268,33 +287,56 @@ fn setup(common: &Common) -> Result<Setup> {
 /// The simulator setup and, for a trained agent, its policy: the random walker runs on
 /// `common`'s config (`None`: the caller seeds one per run), a trained agent on its run's
 /// config (whose world family `--env` may change).
-fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>) -> Result<(Setup, Option<FlatPolicy>)> {
-    match agent {
+fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>) -> Result<(Setup, Option<Box<dyn Policy>>)> {
+    let device = burn::tensor::Device::flex();
+    let (cfg, policy): (_, Box<dyn Policy>) = match agent {
         AgentKind::Random => {
             anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker needs none");
-            Ok((setup(common)?, None))
+            return Ok((setup(common)?, None));
         }
         AgentKind::Flat => {
             let run = run.context("--agent flat needs --run DIR (a folder written by `hrlnav train`)")?;
-            let (cfg, policy) = load_policy(run, &burn::tensor::Device::flex())?;
-            let mut sim = cfg.sim;
-            if let Some(b) = common.backend {
-                sim.sim.backend = b;
-            }
-            let kind = common.env.unwrap_or(sim.world.kind);
-            // Evaluation draws from the whole distribution: no curriculum.
-            sim.curriculum = Default::default();
-            Ok((Setup { cfg: sim, kind }, Some(policy)))
+            let (cfg, policy) = crate::train::flat::load_policy(run, &device)?;
+            (cfg, Box::new(policy))
         }
+        AgentKind::Hrl => {
+            let run = run.context("--agent hrl needs --run DIR (a folder written by `hrlnav train`)")?;
+            let (cfg, policy) = crate::train::hrl::load_policy(run, &device)?;
+            (cfg, Box::new(policy))
+        }
+    };
+    let mut sim = cfg.sim;
+    if let Some(b) = common.backend {
+        sim.sim.backend = b;
     }
+    let kind = common.env.unwrap_or(sim.world.kind);
+    // Evaluation draws from the whole distribution: no curriculum.
+    sim.curriculum = Default::default();
+    Ok((Setup { cfg: sim, kind }, Some(policy)))
 }
 
 /// The trained policy, or the random walker seeded `seed`.
-fn policy_or_walker(trained: Option<FlatPolicy>, env: &VecEnv, seed: u64) -> Box<dyn Policy> {
-    match trained {
-        Some(p) => Box::new(p),
-        None => Box::new(RandomWalker::new(env.robot(), seed)),
+fn policy_or_walker(trained: Option<Box<dyn Policy>>, env: &VecEnv, seed: u64) -> Box<dyn Policy> {
+    trained.unwrap_or_else(|| Box::new(RandomWalker::new(env.robot(), seed)))
+}
+
+/// Evaluates `agent` over `trials` (defaults from the config), drawing the first trial into
+/// `png`; `quiet` hides the progress bar.
+#[allow(clippy::too_many_arguments)]
+fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, trials: Option<u32>, seed: Option<u64>, envs: Option<u32>, png: Option<&std::path::Path>, quiet: bool) -> Result<Summary> {
+    let (s, trained) = agent_setup(common, agent, run)?;
+    let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
+    anyhow::ensure!(trials > 0, "--trials must be at least 1");
+    let seed = seed.unwrap_or(s.cfg.eval.seed);
+    let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32), GridReadback::Host)?;
+    let mut policy = policy_or_walker(trained, &env, seed);
+    let bar = if quiet { ProgressBar::hidden() } else { progress(trials as u64, "episodes") };
+    let result = run_trials(&mut env, policy.as_mut(), trials, seed, || bar.inc(1))?;
+    bar.finish_and_clear();
+    if let Some(path) = png {
+        save_recorded(&env, &result.first, false, path)?;
     }
+    Ok(Summary::new(policy.name(), s.kind.name(), seed, &result.episodes).with_policy(policy.as_ref(), &result))
 }
 
 /// `dir/stem.ext` → `dir/stem-k.ext`.
@@ -334,29 +376,40 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Eval { common, agent, run, trials, seed, envs, png, json } => {
-            let (s, trained) = agent_setup(&common, agent, run.as_deref())?;
-            let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
-            anyhow::ensure!(trials > 0, "--trials must be at least 1");
-            let seed = seed.unwrap_or(s.cfg.eval.seed);
-            let mut env = make_env(&s, envs.unwrap_or(s.cfg.eval.envs).min(trials as u32), GridReadback::Host)?;
-            let mut policy = policy_or_walker(trained, &env, seed);
-            let bar = if json { ProgressBar::hidden() } else { progress(trials as u64, "episodes") };
-            let (episodes, first) = run_trials(&mut env, policy.as_mut(), trials, seed, || bar.inc(1))?;
-            bar.finish_and_clear();
-            let summary = Summary::new(policy.name(), s.kind.name(), seed, &episodes);
-            if let Some(path) = png {
-                save_recorded(&env, &first, false, &path)?;
-            }
+            let summary = evaluate(&common, agent, run.as_deref(), trials, seed, envs, png.as_deref(), json)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!("{}", summary.table());
             }
         }
+        Command::Report { results, trials, seed, out } => {
+            let mut cells = Vec::new();
+            for world in [WorldKind::Rooms, WorldKind::Mazes] {
+                let common = Common { config: None, env: Some(world), backend: None };
+                for (agent, name) in [(AgentKind::Random, "random"), (AgentKind::Flat, "flat"), (AgentKind::Hrl, "hrl")] {
+                    let run = (agent != AgentKind::Random).then(|| results.join(name).join(world.name()));
+                    let summary = match &run {
+                        Some(dir) if !dir.join("config.toml").is_file() => {
+                            eprintln!("report: no run folder {}; its cell stays empty", dir.display());
+                            None
+                        }
+                        _ => {
+                            eprintln!("report: evaluating {name} in {}", world.name());
+                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, false)?)
+                        }
+                    };
+                    cells.push(crate::report::Cell { agent: name.into(), world: world.name().into(), run, summary });
+                }
+            }
+            crate::fsutil::write_atomic(&out, crate::report::table_md(&cells).as_bytes())?;
+            crate::fsutil::write_atomic(&out.with_extension("json"), serde_json::to_string_pretty(&cells)?.as_bytes())?;
+            println!("{}\n{}: written, with the evaluations in {}", crate::report::table_md(&cells), out.display(), out.with_extension("json").display());
+        }
         Command::Render { common, agent, run, seed, episodes, out, grids } => {
             let (s, trained) = agent_setup(&common, agent, run.as_deref())?;
             let mut env = make_env(&s, 1, GridReadback::Host)?;
-            let mut trained = trained.map(|p| Box::new(p) as Box<dyn Policy>);
+            let mut trained = trained;
             for k in 0..episodes.max(1) {
                 let seed = seed + k as u64;
                 let mut walker = RandomWalker::new(env.robot(), seed);
@@ -364,7 +417,7 @@ fn run(cli: Cli) -> Result<()> {
                     Some(p) => p.as_mut(),
                     None => &mut walker,
                 };
-                let (_, first) = run_trials(&mut env, policy, 1, seed, || {})?;
+                let first = run_trials(&mut env, policy, 1, seed, || {})?.first;
                 let path = if episodes > 1 { numbered(&out, k) } else { out.clone() };
                 save_recorded(&env, &first, grids, &path)?;
                 let i = first.info;
@@ -382,45 +435,22 @@ fn run(cli: Cli) -> Result<()> {
                 rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global()?;
             }
             let device = burn::tensor::Device::flex();
-            let (mut trainer, dir) = match (&resume, &config, &out) {
-                (Some(dir), _, _) => (FlatTrainer::resume(dir, &device)?, dir.clone()),
+            let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
+            match (&resume, &config, &out) {
+                (Some(dir), _, _) => match crate::train::RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?.run.agent {
+                    TrainedAgent::Flat => train_run(FlatTrainer::resume(dir, &device)?, dir, steps),
+                    TrainedAgent::Hrl => train_run(HrlTrainer::resume(dir, &device)?, dir, steps),
+                },
                 (None, Some(cfg), Some(dir)) => {
                     anyhow::ensure!(!dir.join("checkpoint.bpk").exists(), "{} already holds a run; continue it with --resume {}", dir.display(), dir.display());
                     let cfg = crate::train::RunConfig::load(cfg)?;
-                    (FlatTrainer::new(cfg, crate::vae::shipped_weights(GridKind::Far).to_vec(), &device)?, dir.clone())
+                    match cfg.run.agent {
+                        TrainedAgent::Flat => train_run(FlatTrainer::new(cfg, far(), &device)?, dir, steps),
+                        TrainedAgent::Hrl => train_run(HrlTrainer::new(cfg, far(), crate::vae::shipped_weights(GridKind::Near).to_vec(), &device)?, dir, steps),
+                    }
                 }
                 _ => unreachable!("clap requires --config and --out without --resume"),
-            };
-            let total = steps.unwrap_or(trainer.cfg.run.train.steps);
-            let bar = progress(total, "env steps");
-            bar.set_position(trainer.steps);
-            let mut rows = trainer.log.len();
-            trainer.train(total, &dir, |t| {
-                bar.set_position(t.steps);
-                if t.log.len() > rows {
-                    rows = t.log.len();
-                    let r = t.log.last().expect("a new row");
-                    let line = format!(
-                        "step {}: {} episodes, success {:.3}, return {:.2}, collision {:.3}, {:.0} env steps/s, {:.0} updates/s, bound {}",
-                        r.step, r.episodes, r.success_rate, r.mean_return, r.collision_rate, r.env_steps_per_sec, r.updates_per_sec,
-                        r.max_geodesic.map_or("none".into(), |g| format!("{g:.1} m"))
-                    );
-                    // Without a terminal (nohup, CI) the bar is hidden: print each row instead.
-                    if bar.is_hidden() { eprintln!("{line}") } else { bar.set_message(line) }
-                }
-            })?;
-            bar.finish_and_clear();
-            let last = trainer.log.last();
-            println!(
-                "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}",
-                dir.display(),
-                trainer.steps,
-                trainer.episodes,
-                trainer.agent.updates(),
-                trainer.wall_s(),
-                last.map_or(f64::NAN, |r| r.success_rate),
-                last.map_or(f64::NAN, |r| r.mean_return)
-            );
+            }?;
         }
         Command::CollectGrids { config, env, samples, seed, out } => {
             let cfg = Config::load(config.as_deref())?;
@@ -600,6 +630,43 @@ fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, dev
     crate::render::save_grid_pairs(&pairs, s as u32, path)
 }
 
+/// Trains to `steps` (default: the config's) with a progress bar, then prints a summary.
+fn train_run<T: RunTrainer>(mut trainer: T, dir: &std::path::Path, steps: Option<u64>) -> Result<()> {
+    let total = steps.unwrap_or(trainer.cfg().run.train.steps);
+    let bar = progress(total, "env steps");
+    bar.set_position(trainer.steps());
+    let mut rows = trainer.rows().len();
+    crate::train::train(&mut trainer, total, dir, |t| {
+        bar.set_position(t.steps());
+        let log = t.rows();
+        if log.len() > rows {
+            rows = log.len();
+            let r = log.last().expect("a new row");
+            let line = format!(
+                "step {}: {} episodes, success {:.3}, return {:.2}, collision {:.3}, {:.0} env steps/s, {:.0} updates/s, bound {}",
+                r.step, r.episodes, r.success_rate, r.mean_return, r.collision_rate, r.env_steps_per_sec, r.updates_per_sec,
+                r.max_geodesic.map_or("none".into(), |g| format!("{g:.1} m"))
+            );
+            // Without a terminal (nohup, CI) the bar is hidden: print each row instead.
+            if bar.is_hidden() { eprintln!("{line}") } else { bar.set_message(line) }
+        }
+    })?;
+    bar.finish_and_clear();
+    let log = trainer.rows();
+    let last = log.last();
+    println!(
+        "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}",
+        dir.display(),
+        trainer.steps(),
+        trainer.episodes(),
+        trainer.updates(),
+        trainer.wall_s(),
+        last.map_or(f64::NAN, |r| r.success_rate),
+        last.map_or(f64::NAN, |r| r.mean_return)
+    );
+    Ok(())
+}
+
 fn progress(len: u64, unit: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
     let template = format!("{{bar:40}} {{pos}}/{{len}} {unit} [{{elapsed_precise}}, eta {{eta}}] {{msg}}");
@@ -612,6 +679,7 @@ fn save_recorded(env: &VecEnv, rec: &RecordedEpisode, grids: bool, path: &std::p
     let pic = EpisodePicture {
         world: &rec.world,
         trajectory: &rec.trajectory,
+        markers: &rec.markers,
         robot_radius: env.robot().radius,
         reach_distance: env.robot().reach_distance,
         grids: grids.then(|| GridPanels { far: (&rec.final_obs.far[..], spec.far), near: (&rec.final_obs.near[..], spec.near) }),

@@ -5,7 +5,10 @@ use anyhow::Result;
 use glam::Vec2;
 use serde::Serialize;
 
+use std::collections::BTreeMap;
+
 use crate::agent::Policy;
+use crate::agent::hrl::Marker;
 use crate::sim::sensor::Observations;
 use crate::sim::{Action, EpisodeInfo, VecEnv};
 use crate::world::World;
@@ -44,6 +47,10 @@ pub struct Summary {
     pub mean_path_length: f64,
     pub mean_steps: f64,
     pub seed: u64,
+    /// The policy's own figures ([`Policy::figures`]) and, for a policy with a stop signal,
+    /// `success_p3_stop`: the share of trials that its stop signal would have ended in success.
+    #[serde(flatten)]
+    pub extra: BTreeMap<String, f64>,
 }
 
 impl Summary {
@@ -60,7 +67,17 @@ impl Summary {
             mean_path_length: mean(episodes.iter().map(|e| e.path_length as f64)),
             mean_steps: mean(episodes.iter().map(|e| e.steps as f64)),
             seed,
+            extra: BTreeMap::new(),
         }
+    }
+
+    /// This summary with the policy's figures and the stop-signal success of `trials`.
+    pub fn with_policy(mut self, policy: &dyn Policy, trials: &Trials) -> Self {
+        self.extra.extend(policy.figures().into_iter().map(|(k, v)| (k.to_string(), v)));
+        if let Some(stops) = trials.stops.iter().copied().collect::<Option<Vec<bool>>>() {
+            self.extra.insert("success_p3_stop".into(), mean(stops.iter().map(|&s| s as u8 as f64)));
+        }
+        self
     }
 
     /// A readable table.
@@ -81,6 +98,18 @@ pub struct RecordedEpisode {
     pub info: EpisodeInfo,
     /// Final observation of the episode (one row).
     pub final_obs: Observations,
+    /// The policy's goals and subgoals, world frame.
+    pub markers: Vec<Marker>,
+}
+
+/// What [`run_trials`] returns.
+pub struct Trials {
+    /// In trial order.
+    pub episodes: Vec<EpisodeInfo>,
+    /// Per trial, [`Policy::stopped_on_success`].
+    pub stops: Vec<Option<bool>>,
+    /// Env 0's first episode.
+    pub first: RecordedEpisode,
 }
 
 /// Runs `policy` on `env` until `trials` episodes have ended and returns them in trial
@@ -93,12 +122,14 @@ pub fn run_trials(
     trials: usize,
     seed: u64,
     mut on_episode: impl FnMut(),
-) -> Result<(Vec<EpisodeInfo>, RecordedEpisode)> {
+) -> Result<Trials> {
     let n = env.len();
     let mut episodes: Vec<Option<EpisodeInfo>> = vec![None; trials];
+    let mut stops = vec![None; trials];
     let mut played = vec![0usize; n];
     let mut remaining = trials;
     env.reset(seed)?;
+    policy.begin(n);
     let mut world = Some(env.worlds()[0].clone());
     let mut trajectory = vec![env.states()[0].position()];
     let mut recorded = None;
@@ -106,14 +137,18 @@ pub fn run_trials(
     while remaining > 0 || recorded.is_none() {
         policy.act(env.obs(), &mut actions);
         let out = env.step(&actions)?;
+        policy.observe(&out);
         if let Some(w) = world.take_if(|_| out.info[0].is_some()) {
             let k = out.final_obs.env.iter().position(|&i| i == 0).expect("a finished env has a final observation");
             trajectory.push(out.final_obs.states[k].position());
+            let start = w.start;
+            let markers = policy.markers(0).into_iter().map(|m| Marker { position: start.position + Vec2::from_angle(start.theta).rotate(m.position), ..m }).collect();
             recorded = Some(RecordedEpisode {
                 world: w,
                 trajectory: std::mem::take(&mut trajectory),
                 info: out.info[0].expect("checked above"),
                 final_obs: out.final_obs.obs.row(k),
+                markers,
             });
         } else if world.is_some() {
             trajectory.push(out.states[0].position());
@@ -124,6 +159,7 @@ pub fn run_trials(
                 played[i] += 1;
                 if trial < trials {
                     episodes[trial] = Some(*info);
+                    stops[trial] = policy.stopped_on_success(i);
                     remaining -= 1;
                     on_episode();
                 }
@@ -131,5 +167,5 @@ pub fn run_trials(
         }
     }
     let episodes = episodes.into_iter().map(|e| e.expect("every trial ran")).collect();
-    Ok((episodes, recorded.expect("loop runs until env 0 finished")))
+    Ok(Trials { episodes, stops, first: recorded.expect("loop runs until env 0 finished") })
 }

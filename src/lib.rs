@@ -12,6 +12,7 @@ pub mod eval;
 pub mod fsutil;
 pub mod gpu;
 pub mod render;
+pub mod report;
 pub mod rl;
 pub mod sim;
 pub mod train;

@@ -3,18 +3,12 @@
 //! resumes from its last checkpoint with nothing lost before it; `eval` and `render` read
 //! the run folder.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
-use std::time::{Duration, Instant};
+mod common;
 
+use std::path::Path;
+
+use common::{hrlnav, kill_and_resume, scratch};
 use hrlnav::train::{Curriculum, RunConfig};
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hrlnav-flat-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
 
 const TINY: &str = "[world]\nkind = \"rooms\"\n[td3]\nhidden = [32, 32]\nlearning_starts = 200\nbatch_size = 64\nbuffer_size = 5000\n[train]\nenvs = 4\nsteps = 6000\ncheckpoint_every = 800\nlog_every = 400\n";
 
@@ -59,47 +53,10 @@ fn the_curriculum_moves_out_on_success_and_is_released() {
     assert!(!c.record(true, s));
 }
 
-fn hrlnav(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(args).output().expect("binary runs")
-}
-
-fn metric_steps(dir: &Path) -> Vec<u64> {
-    std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default().lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
-}
-
 #[test]
 fn a_run_killed_with_sigkill_resumes_from_its_last_checkpoint() {
-    let dir = scratch("kill");
-    let cfg = dir.join("tiny.toml");
-    std::fs::write(&cfg, TINY).unwrap();
-    let run = dir.join("run");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"]).spawn().unwrap();
-    // Kill it once it has written at least two checkpoints (1600 steps) and before the end.
-    let t0 = Instant::now();
-    while metric_steps(&run).len() < 4 {
-        assert!(t0.elapsed() < Duration::from_secs(120), "no checkpoint after 2 minutes");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
-    let saved = metric_steps(&run);
-    assert!(*saved.last().unwrap() < 6000, "killed before the end: {saved:?}");
-    let saved_config = std::fs::read_to_string(run.join("config.toml")).unwrap();
-
-    let again = hrlnav(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap()]);
-    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--resume"), "a second start must not overwrite the run");
-
-    let out = hrlnav(&["train", "--resume", run.to_str().unwrap(), "--threads", "1"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stdout).contains("6000 env steps"), "{}", String::from_utf8_lossy(&out.stdout));
-    let steps = metric_steps(&run);
-    assert_eq!(&steps[..saved.len()], &saved[..], "rows before the checkpoint are kept as they were");
-    assert!(steps.windows(2).all(|w| w[0] < w[1]) && *steps.last().unwrap() == 6000, "{steps:?}");
-    assert_eq!(std::fs::read_to_string(run.join("config.toml")).unwrap(), saved_config);
-    for f in ["checkpoint.bpk", "policy.bpk", "encoder.bpk", "curves.png"] {
-        assert!(run.join(f).is_file(), "{f} missing");
-    }
+    let dir = scratch("flat", "kill");
+    let run = kill_and_resume(&dir, TINY, 6000, &["checkpoint.bpk", "policy.bpk", "encoder.bpk", "curves.png"]);
 
     let out = hrlnav(&["eval", "--agent", "flat", "--run", run.to_str().unwrap(), "--trials", "8", "--envs", "8", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

@@ -1,11 +1,18 @@
-//! The hierarchy's progress functions: `f_1`, `f_2` follow a goal through the robot's own
-//! odometry exactly as the world frame says it moved; `d_i`, `r_prog` and `r_act` are what
-//! the paper defines.
+//! The hierarchy: `f_1`, `f_2` follow a goal through the robot's own odometry exactly as
+//! the world frame says it moved; `d_i`, `r_prog` and `r_act` are what the paper defines;
+//! the layers act on their own time scales, batched over only the envs that need them;
+//! hindsight actions are what the layer below achieved; `p3` learns; a run killed with
+//! SIGKILL resumes, and `eval` / `render` read it.
+
+mod common;
 
 use glam::Vec2;
-use hrlnav::agent::hrl::{Motion, Subgoal, f1, f2, r_act, r_prog, reached};
+use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
 use hrlnav::config::{Config, WorldKind};
+use hrlnav::sim::robot::RobotParams;
 use hrlnav::sim::{Action, VecEnv};
+use hrlnav::train::RunConfig;
+use hrlnav::vae::{GridEncoder, GridKind};
 use rand::{Rng, SeedableRng};
 
 #[test]
@@ -47,4 +54,191 @@ fn reaching_and_the_intrinsic_rewards() {
     assert!((r - (0.15 / 0.4 + 1.0)).abs() < 1e-6);
     assert!(r_prog(Vec2::new(0.3, 0.0), Vec2::new(0.4, 0.0), 0.3, false, 1.0) < 0.0, "moving away is penalised");
     assert!((r_act(Vec2::new(0.6, 0.8), 0.01) - 0.01).abs() < 1e-7);
+}
+
+fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
+    let device = burn::tensor::Device::flex();
+    let far = GridEncoder::shipped(GridKind::Far, &device).unwrap();
+    let near = GridEncoder::shipped(GridKind::Near, &device).unwrap();
+    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7)
+}
+
+#[test]
+fn the_layers_act_on_their_own_time_scales() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nsubgoals_per_goal = 3\nsteps_per_subgoal = 4\n", "t").unwrap();
+    let s = &cfg.run.hrl;
+    let still = [0.0; 3];
+    let mut e = EnvLayers { goal: Vec2::new(0.9, 0.0), subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 }, need_goal: false, need_sub: false, ..EnvLayers::default() };
+    // The robot stands still: every 4th step L1's budget ends the subgoal, the 3rd such end the goal.
+    let mut ends = Vec::new();
+    for step in 1..=12 {
+        let a = e.advance(still, false, s);
+        assert!(!a.d1 && !a.d2);
+        if a.sub_end {
+            ends.push((step, a.goal_end));
+            e.steps_used = 0; // what L2's new subgoal does
+        }
+        assert_eq!((e.need_sub, e.need_goal), (a.sub_end, a.goal_end));
+    }
+    assert_eq!(ends, vec![(4, false), (8, false), (12, true)]);
+    // Driving 0.25 m straight ahead reaches the subgoal (d1 within 0.1 m), not the goal.
+    let mut e = EnvLayers { goal: Vec2::new(0.9, 0.0), subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 }, need_goal: false, need_sub: false, ..EnvLayers::default() };
+    let a = e.advance([0.25, 0.0, 0.0], false, s);
+    assert!(a.d1 && a.sub_end && !a.d2 && !a.goal_end, "{a:?}");
+    assert!((a.prog1_after - Vec2::new(0.05, 0.0)).length() < 1e-6 && (a.prog2 - Vec2::new(0.65, 0.0)).length() < 1e-6);
+    // Driving to the goal ends both; so does the end of the episode.
+    let a = e.advance([0.6, 0.0, 0.0], false, s);
+    assert!(a.d2 && a.sub_end && a.goal_end, "{a:?}");
+    let mut e = EnvLayers { need_goal: false, need_sub: false, goal: Vec2::new(1.0, 0.0), ..EnvLayers::default() };
+    e.subgoal.position = Vec2::new(0.3, 0.0);
+    let a = e.advance(still, true, s);
+    assert!(a.sub_end && a.goal_end);
+}
+
+#[test]
+fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap();
+    let (s, robot) = (&cfg.run.hrl, RobotParams::from_config(&cfg.sim));
+    assert!((s.goal(&[1.0, 1.0]).length() - 1.0).abs() < 1e-6, "goals stay within 1 m");
+    assert_eq!(s.goal(&[0.5, -0.25]), Vec2::new(0.5, -0.25));
+    let sub = s.subgoal(&[0.0, -1.0, 1.0], &robot);
+    assert!((sub.position - Vec2::new(0.0, -0.3)).length() < 1e-6 && (sub.velocity - robot.v_max).abs() < 1e-6);
+    assert_eq!(s.subgoal(&[0.0, 0.0, -1.0], &robot).velocity, robot.v_min);
+    assert_eq!(s.hindsight_goal_action(Vec2::new(0.5, -2.0)), [0.5, -1.0]);
+    // 0.15 m in 3 steps of 0.2 s is 0.25 m/s, the middle of [0, 0.5].
+    let achieved = Motion { translation: Vec2::new(0.15, 0.0), rotation: 0.3 };
+    let h = s.hindsight_subgoal_action(achieved, 3, &robot);
+    assert!((h[0] - 0.5).abs() < 1e-6 && h[1].abs() < 1e-6 && h[2].abs() < 1e-5, "{h:?}");
+    // The hindsight action, issued, names the achieved position again.
+    let again = s.subgoal(&h, &robot);
+    assert!((again.position - achieved.translation).length() < 1e-6);
+}
+
+#[test]
+fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n", "t").unwrap();
+    let agent = untrained_agent(&cfg);
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 5).unwrap();
+    let obs = env.reset(3).unwrap().clone();
+    let mut layers = vec![EnvLayers::default(); 5];
+    // Env 0, 2 need a goal (and so a subgoal), env 3 a subgoal only, envs 1, 4 nothing.
+    for i in [1, 3, 4] {
+        layers[i] = EnvLayers { goal: Vec2::new(0.5, 0.5), need_goal: false, need_sub: i == 3, subgoal: Subgoal { position: Vec2::new(0.2, 0.0), velocity: 0.3 }, ..EnvLayers::default() };
+    }
+    let before = layers.clone();
+    let mut actions = vec![Action::default(); 5];
+    let issued = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    assert_eq!(issued.goal_rows, vec![0, 2]);
+    assert_eq!(issued.sub_rows, vec![0, 2, 3]);
+    assert!(layers.iter().all(|e| !e.need_goal && !e.need_sub));
+    // L3 saw exactly those rows' far latents, encoded alone.
+    assert_eq!(issued.l3_obs, agent.far.encode(&gather(&obs.far, obs.far_floats, &[0, 2])));
+    assert_eq!(issued.l3_action.len(), 2 * 2);
+    assert_eq!(issued.l2_obs.len(), 3 * (agent.near.latent() + 2));
+    // Untouched envs keep their goal and subgoal; L1 acts for all within the robot's limits.
+    for i in [1, 4] {
+        assert_eq!(layers[i], before[i]);
+    }
+    assert_eq!(layers[3].goal, before[3].goal);
+    assert_ne!(layers[3].subgoal, before[3].subgoal);
+    assert!(layers[0].goal.length() <= 1.0 + 1e-6 && layers[3].subgoal.position.length() <= 0.3 + 1e-6);
+    let robot = RobotParams::from_config(&cfg.sim);
+    assert!(actions.iter().all(|a| (robot.v_min..=robot.v_max).contains(&a.v) && a.omega.abs() <= robot.omega_max));
+    assert_eq!(issued.l1_obs.len(), 5 * 3);
+}
+
+#[test]
+fn p3_learns_to_tell_reached_from_not_reached() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap();
+    let mut p3 = P3::new(cfg.run.hrl.p3.clone(), 8, &burn::tensor::Device::flex(), 1);
+    let mut rng = common::rng(5);
+    // "Reached" latents have a positive first coordinate, the others a negative one.
+    let mut sample = |n: usize| {
+        let mut x = Vec::new();
+        let mut y = Vec::new();
+        for k in 0..n {
+            let reached = k % 2 == 0;
+            x.push(if reached { rng.random_range(0.5..2.0) } else { rng.random_range(-2.0..-0.5) });
+            x.extend((0..7).map(|_| rng.random_range(-1.0f32..1.0)));
+            y.push(reached as u8 as f32);
+        }
+        (x, y)
+    };
+    let accuracy = |p3: &P3, x: &[f32], y: &[f32]| p3.fires(x).iter().zip(y).filter(|(f, y)| **f == (**y > 0.5)).count() as f64 / y.len() as f64;
+    let (test_x, test_y) = sample(400);
+    let first_loss = {
+        let (x, y) = sample(64);
+        p3.update(&x, &y)
+    };
+    let mut loss = first_loss;
+    for _ in 0..150 {
+        let (x, y) = sample(64);
+        loss = p3.update(&x, &y);
+    }
+    assert!(loss < 0.5 * first_loss, "loss {first_loss} -> {loss}");
+    assert!(accuracy(&p3, &test_x, &test_y) > 0.95, "accuracy {}", accuracy(&p3, &test_x, &test_y));
+    let mut counts = DetectorCounts::default();
+    for (f, t) in [(true, true), (true, false), (false, true), (true, true)] {
+        counts.add(f, t);
+    }
+    assert_eq!((counts.precision(), counts.recall()), (2.0 / 3.0, 2.0 / 3.0));
+}
+
+#[test]
+fn evaluation_follows_the_hierarchy_through_episodes_with_markers_and_p3_figures() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n", "t").unwrap();
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 3).unwrap();
+    let mut policy = HrlPolicy::new(untrained_agent(&cfg));
+    let trials = hrlnav::eval::run_trials(&mut env, &mut policy, 6, 11, || {}).unwrap();
+    assert_eq!(trials.episodes.len(), 6);
+    assert!(trials.stops.iter().all(|s| s.is_some()), "every trial has a p3 verdict");
+    let first = &trials.first;
+    let goals: Vec<_> = first.markers.iter().filter(|m| m.goal).collect();
+    assert!(!goals.is_empty() && first.markers.len() > goals.len(), "goals and subgoals are recorded");
+    // The first goal is issued at the start pose, within the goal range of it.
+    assert!(goals[0].position.distance(first.world.start.position) <= 1.0 + 1e-4);
+    // A subgoal is issued within 0.3 m of the robot: the first one of the start pose.
+    let sub = first.markers.iter().find(|m| !m.goal).unwrap();
+    assert!(sub.position.distance(first.world.start.position) <= 0.3 + 1e-4);
+    let summary = hrlnav::eval::Summary::new("hrl", "rooms", 11, &trials.episodes).with_policy(&policy, &trials);
+    let json = serde_json::to_value(&summary).unwrap();
+    for key in ["p3_precision", "p3_recall", "success_p3_stop"] {
+        assert!(json.get(key).is_some(), "{key} missing in {json}");
+    }
+    let stop = json["success_p3_stop"].as_f64().unwrap();
+    assert!(stop <= summary.success, "p3 cannot stop more episodes in success than succeeded");
+}
+
+const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
+
+#[test]
+fn hrl_configs_name_bad_fields() {
+    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold")] {
+        let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
+        assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
+    }
+    for name in ["rooms-hrl", "mazes-hrl"] {
+        let cfg = RunConfig::load(std::path::Path::new(&format!("configs/{name}.toml"))).unwrap();
+        assert_eq!((cfg.sim.world.kind.name(), cfg.run.agent), (&name[..5], hrlnav::train::AgentKind::Hrl));
+    }
+}
+
+#[test]
+fn a_hierarchy_run_killed_with_sigkill_resumes_and_is_evaluated() {
+    let dir = common::scratch("hrl", "kill");
+    let run = common::kill_and_resume(&dir, TINY, 3200, &["checkpoint.bpk", "policy.bpk", "encoder.bpk", "encoder-near.bpk", "curves.png"]);
+    let header = std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().next().unwrap().to_string();
+    for col in ["l1_critic_loss", "l2_updates_per_sec", "l3_mean_reward", "p3_precision", "learn_s"] {
+        assert!(header.split(',').any(|c| c == col), "{col} missing in {header}");
+    }
+    let out = common::hrlnav(&["eval", "--agent", "hrl", "--run", run.to_str().unwrap(), "--trials", "6", "--envs", "3", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["agent"].as_str(), v["trials"].as_u64()), (Some("hrl"), Some(6)));
+    assert!(v["success_p3_stop"].as_f64().is_some() && v.get("p3_precision").is_some() && v.get("p3_recall").is_some(), "{v}");
+    let png = dir.join("ep.png");
+    let out = common::hrlnav(&["render", "--agent", "hrl", "--run", run.to_str().unwrap(), "--out", png.to_str().unwrap()]);
+    assert!(out.status.success() && png.is_file(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = common::hrlnav(&["eval", "--agent", "hrl", "--run", dir.join("nothing").to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not a run folder"));
 }

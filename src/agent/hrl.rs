@@ -1,12 +1,42 @@
-//! Pieces of the three-layer agent (paper §3), each named after the paper's symbol, and the
-//! batched bookkeeping that decides, at every low-level step, which envs' layers act.
+//! The three-layer agent (paper §3): each piece named after the paper's symbol, the batched
+//! bookkeeping that decides, at every low-level step, which envs' layers act, and the
+//! trained hierarchy as a [`Policy`] for evaluation and pictures.
 //!
 //! Frames: a (sub)goal is issued as a position in the robot's base frame *at issue time*.
 //! The robot then moves; [`Motion`] accumulates its odometry since the issue, and `f_i`
 //! re-expresses the (sub)goal in the *current* base frame: that is the progress `prog_i`
 //! the layer below sees, and `d_i` says whether it has been reached.
+//!
+//! Layers and their observations (normalised), actions in `[-1, 1]`:
+//!
+//! | layer | acts when | observation | action |
+//! | --- | --- | --- | --- |
+//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent `[z_far]` | goal `(x, y) · goal_range` |
+//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, `prog2 / goal_range` `[z_near + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
+//! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
+//!
+//! `d3 = p3(far latent)`, a classifier trained on the env's ground truth, says "target
+//! reached"; the simulator's own termination ends training episodes, and evaluation reports
+//! how well `p3` would have stopped them.
 
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor, TensorData, activation};
 use glam::Vec2;
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
+use serde::{Deserialize, Serialize};
+
+use super::Policy;
+use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
+use crate::rl::ActionBounds;
+use crate::rl::mlp::MlpStack;
+use crate::rl::td3::{Td3, Td3Config};
+use crate::sim::robot::RobotParams;
+use crate::sim::sensor::Observations;
+use crate::sim::{Action, StepOutput};
+use crate::vae::GridEncoder;
+
 
 /// The robot's motion since an action was issued: translation and rotation expressed in the
 /// base frame at issue time.
@@ -64,4 +94,564 @@ pub fn r_prog(before: Vec2, after: Vec2, initial_distance: f32, reached: bool, b
 /// `r_act`: L3's small reward for acting at all, growing with the goal's length.
 pub fn r_act(goal: Vec2, scale: f32) -> f32 {
     scale * goal.length()
+}
+
+/// The robot's motion `then` a position given in the frame where the motion started: a
+/// position in the current base frame, seen from the frame at the motion's start.
+fn in_start_frame(p: Vec2, motion: Motion) -> Vec2 {
+    motion.translation + Vec2::from_angle(motion.rotation).rotate(p)
+}
+
+/// The three layers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layer {
+    L1,
+    L2,
+    L3,
+}
+
+/// L1's observation `prog1`, floats.
+pub const L1_OBS: usize = 3;
+/// L2's action: subgoal `(x, y)` and preferred velocity.
+pub const L2_ACT: usize = 3;
+/// L3's action: goal `(x, y)`.
+pub const L3_ACT: usize = 2;
+/// L2's observation besides the near latent: `prog2 / goal_range`.
+pub const L2_EXTRA: usize = 2;
+
+/// `[hrl]`: the hierarchy's settings; defaults in `configs/train.toml` (PAPER.md's).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HrlSettings {
+    /// L3's goal is at most this far from the robot, m (the paper's 1 m).
+    pub goal_range: f32,
+    /// L2's subgoal is at most this far, m (the paper's 0.3 m).
+    pub subgoal_range: f32,
+    /// `d2`: a goal counts as reached within this distance, m.
+    pub goal_threshold: f32,
+    /// `d1`: a subgoal counts as reached within this distance, m.
+    pub subgoal_threshold: f32,
+    /// L2's budget: subgoals per goal before L3 acts again.
+    pub subgoals_per_goal: u32,
+    /// L1's budget: steps per subgoal before L2 acts again.
+    pub steps_per_subgoal: u32,
+    /// `r_prog`'s bonus when the (sub)goal is reached.
+    pub prog_bonus: f32,
+    /// `r_act = act_reward · ‖goal‖` (goal in m), L3's reward for acting at all.
+    pub act_reward: f32,
+    /// Probability that a goal or subgoal is tested (Levy et al.): the layers below act
+    /// without noise until it ends, and missing it costs `test_penalty`, terminal.
+    pub test_probability: f32,
+    pub test_penalty: f32,
+    pub l1: LayerSettings,
+    pub l2: LayerSettings,
+    pub l3: LayerSettings,
+    pub p3: P3Settings,
+}
+
+/// One layer's learner and exploration, over the run's `[td3]` section.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerSettings {
+    /// Hidden widths of the layer's actor and critics.
+    pub hidden: Vec<usize>,
+    /// Gradient updates per transition this layer collects (fractions accumulate).
+    pub updates_per_transition: f32,
+    /// The layer acts uniformly at random until its replay holds this many transitions.
+    pub learning_starts: usize,
+    /// Replay capacity, transitions.
+    pub buffer_size: usize,
+    /// Std of the Gaussian exploration noise, fraction of the half-range.
+    pub exploration_noise: f32,
+    /// Share of actions drawn uniformly at random instead.
+    pub random_action_probability: f32,
+    /// Hindsight transitions stop once the running mean reward per transition of this layer
+    /// passes this level (the paper's stabiliser); leave out to keep them for the whole run.
+    pub hindsight_until: Option<f32>,
+}
+
+impl LayerSettings {
+    /// The layer's TD3 config: the run's `[td3]` with this layer's widths, warm-up, buffer
+    /// and exploration noise.
+    pub fn td3(&self, common: &Td3Config) -> Td3Config {
+        Td3Config {
+            hidden: self.hidden.clone(),
+            learning_starts: self.learning_starts,
+            buffer_size: self.buffer_size,
+            exploration_noise: self.exploration_noise,
+            ..common.clone()
+        }
+    }
+}
+
+/// `[hrl.p3]`: the target detector.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct P3Settings {
+    /// Width of its one hidden layer.
+    pub hidden: usize,
+    pub learning_rate: f64,
+    /// Latents per update, half of them positive.
+    pub batch_size: usize,
+    /// `p3` fires at this probability or above.
+    pub threshold: f32,
+    /// Vec steps between updates.
+    pub update_every: u64,
+    /// Capacity of each of its two sample rings (reached / not reached).
+    pub buffer_size: usize,
+}
+
+impl HrlSettings {
+    pub fn validate(&self) -> anyhow::Result<()> {
+        let ensure = |ok: bool, msg: &str| if ok { Ok(()) } else { Err(anyhow::anyhow!("{msg}")) };
+        ensure(self.goal_range > 0.0, "field `hrl.goal_range` must be > 0")?;
+        ensure(self.subgoal_range > 0.0, "field `hrl.subgoal_range` must be > 0")?;
+        ensure(self.goal_threshold > 0.0, "field `hrl.goal_threshold` must be > 0")?;
+        ensure(self.subgoal_threshold > 0.0, "field `hrl.subgoal_threshold` must be > 0")?;
+        ensure(self.subgoals_per_goal > 0, "field `hrl.subgoals_per_goal` must be >= 1")?;
+        ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
+        ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
+        for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
+            ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
+            ensure(l.updates_per_transition >= 0.0, &format!("field `hrl.{name}.updates_per_transition` must be >= 0"))?;
+            ensure(l.buffer_size > 0, &format!("field `hrl.{name}.buffer_size` must be >= 1"))?;
+            ensure(l.exploration_noise >= 0.0, &format!("field `hrl.{name}.exploration_noise` must be >= 0"))?;
+            ensure((0.0..=1.0).contains(&l.random_action_probability), &format!("field `hrl.{name}.random_action_probability` must be in [0, 1]"))?;
+        }
+        let p = &self.p3;
+        ensure(p.hidden > 0 && p.batch_size >= 2 && p.update_every > 0 && p.buffer_size > 0, "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive")?;
+        ensure((0.0..=1.0).contains(&p.threshold), "field `hrl.p3.threshold` must be in [0, 1]")
+    }
+
+    /// L3's normalised action → the goal, m, clipped to the disc of `goal_range`.
+    pub fn goal(&self, a: &[f32]) -> Vec2 {
+        (Vec2::new(a[0], a[1]) * self.goal_range).clamp_length_max(self.goal_range)
+    }
+
+    /// L2's normalised action → the subgoal, clipped to the disc of `subgoal_range`, with
+    /// its preferred velocity in `[v_min, v_max]`.
+    pub fn subgoal(&self, a: &[f32], robot: &RobotParams) -> Subgoal {
+        Subgoal {
+            position: (Vec2::new(a[0], a[1]) * self.subgoal_range).clamp_length_max(self.subgoal_range),
+            velocity: robot.v_min + (a[2].clamp(-1.0, 1.0) + 1.0) * 0.5 * (robot.v_max - robot.v_min),
+        }
+    }
+
+    /// Hindsight action of L3: the displacement the layers below achieved, normalised.
+    pub fn hindsight_goal_action(&self, achieved: Vec2) -> [f32; L3_ACT] {
+        let a = (achieved / self.goal_range).clamp(Vec2::splat(-1.0), Vec2::splat(1.0));
+        [a.x, a.y]
+    }
+
+    /// Hindsight action of L2: the displacement L1 achieved and its mean speed over `steps`.
+    pub fn hindsight_subgoal_action(&self, achieved: Motion, steps: u32, robot: &RobotParams) -> [f32; L2_ACT] {
+        let a = (achieved.translation / self.subgoal_range).clamp(Vec2::splat(-1.0), Vec2::splat(1.0));
+        let speed = achieved.translation.length() / (steps.max(1) as f32 * robot.dt);
+        let v = (2.0 * (speed - robot.v_min) / (robot.v_max - robot.v_min) - 1.0).clamp(-1.0, 1.0);
+        [a.x, a.y, v]
+    }
+
+    /// L1's observation of `subgoal` after `motion`.
+    pub fn l1_obs(&self, subgoal: Subgoal, motion: Motion, robot: &RobotParams) -> [f32; L1_OBS] {
+        let [x, y, v] = f1(subgoal, motion);
+        [x / self.subgoal_range, y / self.subgoal_range, v / robot.v_max]
+    }
+
+    /// L2's observation besides the near latent: `prog2` normalised.
+    pub fn l2_extra(&self, prog2: Vec2) -> [f32; L2_EXTRA] {
+        [prog2.x / self.goal_range, prog2.y / self.goal_range]
+    }
+}
+
+/// One env's layer state: its goal and subgoal, the motion since each was issued, the
+/// budgets used, and which layers must act before the next step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnvLayers {
+    pub goal: Vec2,
+    pub goal_motion: Motion,
+    pub subgoals_used: u32,
+    pub subgoal: Subgoal,
+    pub sub_motion: Motion,
+    pub steps_used: u32,
+    /// `prog2` when the subgoal was issued (the start of L2's `r_prog`).
+    pub prog2_at_subgoal: Vec2,
+    /// Motion since the episode started, for pictures.
+    pub episode_motion: Motion,
+    pub goal_testing: bool,
+    pub sub_testing: bool,
+    pub need_goal: bool,
+    pub need_sub: bool,
+}
+
+impl Default for EnvLayers {
+    /// A new episode: both L3 and L2 must act.
+    fn default() -> Self {
+        Self {
+            goal: Vec2::ZERO,
+            goal_motion: Motion::default(),
+            subgoals_used: 0,
+            subgoal: Subgoal::default(),
+            sub_motion: Motion::default(),
+            steps_used: 0,
+            prog2_at_subgoal: Vec2::ZERO,
+            episode_motion: Motion::default(),
+            goal_testing: false,
+            sub_testing: false,
+            need_goal: true,
+            need_sub: true,
+        }
+    }
+}
+
+/// What one low-level step did to an env's layers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Advance {
+    /// `prog1` (position) before and after the step.
+    pub prog1_before: Vec2,
+    pub prog1_after: Vec2,
+    /// `prog2` after the step.
+    pub prog2: Vec2,
+    pub d1: bool,
+    pub d2: bool,
+    /// The subgoal ended (reached, L1's budget used, goal ended or episode over): L2 acts.
+    pub sub_end: bool,
+    /// The goal ended (reached, L2's budget used or episode over): L3 acts.
+    pub goal_end: bool,
+}
+
+impl EnvLayers {
+    /// Follows one step's `odometry`; `ended`: the episode is over.
+    pub fn advance(&mut self, odometry: [f32; 3], ended: bool, s: &HrlSettings) -> Advance {
+        let prog1_before = in_current_frame(self.subgoal.position, self.sub_motion);
+        self.sub_motion = self.sub_motion.then(odometry);
+        self.goal_motion = self.goal_motion.then(odometry);
+        self.episode_motion = self.episode_motion.then(odometry);
+        self.steps_used += 1;
+        let prog1_after = in_current_frame(self.subgoal.position, self.sub_motion);
+        let prog2 = f2(self.goal, self.goal_motion);
+        let d1 = reached(prog1_after, s.subgoal_threshold);
+        let d2 = reached(prog2, s.goal_threshold);
+        let sub_end = d1 || d2 || ended || self.steps_used >= s.steps_per_subgoal;
+        self.subgoals_used += sub_end as u32;
+        let goal_end = d2 || ended || (sub_end && self.subgoals_used >= s.subgoals_per_goal);
+        self.need_sub = sub_end;
+        self.need_goal = goal_end;
+        Advance { prog1_before, prog1_after, prog2, d1, d2, sub_end, goal_end }
+    }
+}
+
+/// `p3`: the probability that the far latent shows the target reached, one hidden layer,
+/// trained with class-balanced batches (reaching is rare).
+pub struct P3 {
+    cfg: P3Settings,
+    /// On the autodiff device.
+    pub(crate) net: MlpStack,
+    pub(crate) optim: ModuleOptimizer,
+    device: Device,
+}
+
+impl P3 {
+    pub fn new(cfg: P3Settings, latent: usize, device: &Device, seed: u64) -> Self {
+        let device = device.clone().inner();
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let net = MlpStack::new(1, &[latent, cfg.hidden, 1], &mut rng, &device.clone().autodiff());
+        Self { optim: AdamConfig::new().init(), net, cfg, device }
+    }
+
+    fn logits(net: &MlpStack, latents: &[f32], device: &Device) -> Tensor<3> {
+        let z = net.layers[0].weight.dims()[1];
+        let n = latents.len() / z;
+        net.forward(Tensor::<2>::from_data(TensorData::new(latents.to_vec(), [n, z]), device).unsqueeze())
+    }
+
+    /// `[N, z]` far latents → `[N]` probabilities.
+    pub fn probability(&self, latents: &[f32]) -> Vec<f32> {
+        if latents.is_empty() {
+            return Vec::new();
+        }
+        let p = activation::sigmoid(Self::logits(&self.net.valid(), latents, &self.device));
+        p.into_data().try_to_vec::<f32>().expect("f32 probabilities")
+    }
+
+    /// `d3` for each latent.
+    pub fn fires(&self, latents: &[f32]) -> Vec<bool> {
+        self.probability(latents).into_iter().map(|p| p >= self.cfg.threshold).collect()
+    }
+
+    /// One Adam step on binary cross-entropy: `latents` `[B, z]`, `labels` `[B]` in {0, 1};
+    /// returns the loss.
+    pub fn update(&mut self, latents: &[f32], labels: &[f32]) -> f32 {
+        let ad = self.device.clone().autodiff();
+        let l = Self::logits(&self.net, latents, &ad).reshape([labels.len()]);
+        let y = Tensor::<1>::from_data(TensorData::new(labels.to_vec(), [labels.len()]), &ad);
+        // log(1 + e^l) − y·l, written stably.
+        let loss = (l.clone().clamp_min(0.0) + l.clone().abs().neg().exp().log1p() - l * y).mean();
+        let value = loss.clone().into_scalar::<f32>();
+        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+        self.net = self.optim.step(self.cfg.learning_rate, self.net.clone(), grads);
+        value
+    }
+}
+
+/// Exploration of the layers while training; evaluation uses [`Deterministic`].
+pub trait Explore {
+    /// Whether the action `layer` is about to issue is tested.
+    fn test(&mut self, layer: Layer) -> bool;
+    /// Perturbs a normalised action of `layer` (not called while a layer above is testing).
+    fn perturb(&mut self, layer: Layer, action: &mut [f32]);
+}
+
+/// No exploration and no tests: the trained hierarchy as it is.
+pub struct Deterministic;
+
+impl Explore for Deterministic {
+    fn test(&mut self, _: Layer) -> bool {
+        false
+    }
+    fn perturb(&mut self, _: Layer, _: &mut [f32]) {}
+}
+
+/// What [`HrlAgent::act`] issued in one low-level step, rows in env order.
+#[derive(Debug, Clone, Default)]
+pub struct Issued {
+    /// Envs that got a new goal, their L3 observations `[G, z_far]` and actions `[G, 2]`.
+    pub goal_rows: Vec<usize>,
+    pub l3_obs: Vec<f32>,
+    pub l3_action: Vec<f32>,
+    /// Envs that got a new subgoal, their L2 observations `[S, z_near + 2]` and actions `[S, 3]`.
+    pub sub_rows: Vec<usize>,
+    pub l2_obs: Vec<f32>,
+    pub l2_action: Vec<f32>,
+    /// Every env's L1 observation `[N, 3]` and action `[N, 2]`.
+    pub l1_obs: Vec<f32>,
+    pub l1_action: Vec<f32>,
+}
+
+/// The three TD3 learners, the two frozen encoders and `p3`.
+pub struct HrlAgent {
+    pub settings: HrlSettings,
+    pub far: GridEncoder,
+    pub near: GridEncoder,
+    pub l1: Td3,
+    pub l2: Td3,
+    pub l3: Td3,
+    pub p3: P3,
+    pub robot: RobotParams,
+    bounds: ActionBounds,
+}
+
+/// Rows `rows` of `[N, width]` `data`, gathered.
+pub fn gather(data: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
+    rows.iter().flat_map(|&i| &data[i * width..(i + 1) * width]).copied().collect()
+}
+
+impl HrlAgent {
+    /// Fresh learners on `device`, seeded from `seed` (one stream per layer).
+    pub fn new(settings: HrlSettings, td3: &Td3Config, far: GridEncoder, near: GridEncoder, robot: RobotParams, device: &Device, seed: u64) -> Self {
+        let (zf, zn) = (far.latent(), near.latent());
+        let layer_seed = |k: u64| seed.wrapping_add(k << 32);
+        Self {
+            l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
+            l2: Td3::new(settings.l2.td3(td3), zn + L2_EXTRA, L2_ACT, device, layer_seed(2)),
+            l3: Td3::new(settings.l3.td3(td3), zf, L3_ACT, device, layer_seed(3)),
+            p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
+            bounds: action_bounds(&robot),
+            settings,
+            far,
+            near,
+            robot,
+        }
+    }
+
+    /// Issues goals and subgoals where `layers` need them (one forward pass per layer over
+    /// only those rows; the encoders see only those rows' grids), then L1's actions for
+    /// every env into `actions`.
+    pub fn act(&self, layers: &mut [EnvLayers], obs: &Observations, explore: &mut dyn Explore, actions: &mut [Action]) -> Issued {
+        let s = &self.settings;
+        let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
+        if !out.goal_rows.is_empty() {
+            out.l3_obs = self.far.encode(&gather(&obs.far, obs.far_floats, &out.goal_rows));
+            out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
+            self.l3.act(&out.l3_obs, &mut out.l3_action);
+            for (k, &i) in out.goal_rows.iter().enumerate() {
+                let a = &mut out.l3_action[k * L3_ACT..(k + 1) * L3_ACT];
+                explore.perturb(Layer::L3, a);
+                let e = &mut layers[i];
+                // A new goal: fresh budgets, and L2 acts next.
+                *e = EnvLayers { goal: s.goal(a), goal_testing: explore.test(Layer::L3), episode_motion: e.episode_motion, need_goal: false, ..EnvLayers::default() };
+            }
+        }
+        out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
+        if !out.sub_rows.is_empty() {
+            let latents = self.near.encode(&gather(&obs.near, obs.near_floats, &out.sub_rows));
+            let zn = self.near.latent();
+            for (k, &i) in out.sub_rows.iter().enumerate() {
+                out.l2_obs.extend_from_slice(&latents[k * zn..(k + 1) * zn]);
+                out.l2_obs.extend_from_slice(&s.l2_extra(f2(layers[i].goal, layers[i].goal_motion)));
+            }
+            out.l2_action = vec![0.0; out.sub_rows.len() * L2_ACT];
+            self.l2.act(&out.l2_obs, &mut out.l2_action);
+            for (k, &i) in out.sub_rows.iter().enumerate() {
+                let a = &mut out.l2_action[k * L2_ACT..(k + 1) * L2_ACT];
+                let e = &mut layers[i];
+                if !e.goal_testing {
+                    explore.perturb(Layer::L2, a);
+                }
+                e.subgoal = s.subgoal(a, &self.robot);
+                e.sub_motion = Motion::default();
+                e.steps_used = 0;
+                e.prog2_at_subgoal = f2(e.goal, e.goal_motion);
+                e.sub_testing = e.goal_testing || explore.test(Layer::L2);
+                e.need_sub = false;
+            }
+        }
+        out.l1_obs = layers.iter().flat_map(|e| s.l1_obs(e.subgoal, e.sub_motion, &self.robot)).collect();
+        out.l1_action = vec![0.0; layers.len() * L1_ACT];
+        self.l1.act(&out.l1_obs, &mut out.l1_action);
+        for (e, a) in layers.iter().zip(out.l1_action.chunks_exact_mut(L1_ACT)) {
+            if !e.sub_testing {
+                explore.perturb(Layer::L1, a);
+            }
+        }
+        to_actions(&out.l1_action, &self.bounds, actions);
+        out
+    }
+}
+
+/// The odometry of env `i`'s last step: from its final observation when the episode ended
+/// (its row of `out.obs` already belongs to the next episode).
+pub fn last_odometry(out: &StepOutput, i: usize) -> [f32; 3] {
+    let odo = match out.final_obs.env.iter().position(|&e| e == i) {
+        Some(k) => &out.final_obs.obs.odometry[3 * k..3 * k + 3],
+        None => &out.obs.odometry[3 * i..3 * i + 3],
+    };
+    odo.try_into().expect("3 floats")
+}
+
+/// A goal or subgoal as drawn in pictures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker {
+    pub goal: bool,
+    /// In the frame of the episode's start pose, m.
+    pub position: Vec2,
+}
+
+/// Counts of `p3`'s decisions against the ground truth.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DetectorCounts {
+    pub true_pos: u64,
+    pub false_pos: u64,
+    pub false_neg: u64,
+}
+
+impl DetectorCounts {
+    pub fn add(&mut self, fired: bool, truth: bool) {
+        self.true_pos += (fired && truth) as u64;
+        self.false_pos += (fired && !truth) as u64;
+        self.false_neg += (!fired && truth) as u64;
+    }
+
+    pub fn precision(&self) -> f64 {
+        let n = self.true_pos + self.false_pos;
+        if n == 0 { f64::NAN } else { self.true_pos as f64 / n as f64 }
+    }
+
+    pub fn recall(&self) -> f64 {
+        let n = self.true_pos + self.false_neg;
+        if n == 0 { f64::NAN } else { self.true_pos as f64 / n as f64 }
+    }
+}
+
+/// The trained hierarchy as a deterministic [`Policy`]. It also runs `p3` on every
+/// observation to report its precision and recall, and whether it would have ended each
+/// episode in success (`p3` silent until the target is reached, firing then).
+pub struct HrlPolicy {
+    pub agent: HrlAgent,
+    layers: Vec<EnvLayers>,
+    markers: Vec<Vec<Marker>>,
+    last_markers: Vec<Vec<Marker>>,
+    /// `p3` fired before the episode's end.
+    fired_early: Vec<bool>,
+    stop_success: Vec<Option<bool>>,
+    pub p3_counts: DetectorCounts,
+}
+
+impl HrlPolicy {
+    pub fn new(agent: HrlAgent) -> Self {
+        Self { agent, layers: Vec::new(), markers: Vec::new(), last_markers: Vec::new(), fired_early: Vec::new(), stop_success: Vec::new(), p3_counts: DetectorCounts::default() }
+    }
+
+    fn ensure_envs(&mut self, n: usize) {
+        if self.layers.len() != n {
+            self.layers = vec![EnvLayers::default(); n];
+            self.markers = vec![Vec::new(); n];
+            self.last_markers = vec![Vec::new(); n];
+            self.fired_early = vec![false; n];
+            self.stop_success = vec![None; n];
+        }
+    }
+}
+
+impl Policy for HrlPolicy {
+    fn name(&self) -> &str {
+        "hrl"
+    }
+
+    fn begin(&mut self, n: usize) {
+        self.layers.clear();
+        self.ensure_envs(n);
+    }
+
+    fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
+        self.ensure_envs(obs.n);
+        let issued = self.agent.act(&mut self.layers, obs, &mut Deterministic, actions);
+        for &i in &issued.goal_rows {
+            let e = &self.layers[i];
+            self.markers[i].push(Marker { goal: true, position: in_start_frame(e.goal, e.episode_motion) });
+        }
+        for &i in &issued.sub_rows {
+            let e = &self.layers[i];
+            self.markers[i].push(Marker { goal: false, position: in_start_frame(e.subgoal.position, e.episode_motion) });
+        }
+    }
+
+    fn observe(&mut self, out: &StepOutput) {
+        let s = self.agent.settings.clone();
+        // p3 on every observation: the final one of ended episodes (reached = success), the
+        // current one of the others (not reached: reaching ends an episode).
+        let running: Vec<usize> = (0..self.layers.len()).filter(|&i| out.info[i].is_none()).collect();
+        let fired = self.agent.p3.fires(&self.agent.far.encode(&gather(&out.obs.far, out.obs.far_floats, &running)));
+        for (&i, &f) in running.iter().zip(&fired) {
+            self.p3_counts.add(f, false);
+            self.fired_early[i] |= f;
+        }
+        let fin = out.final_obs;
+        let fired_final = self.agent.p3.fires(&self.agent.far.encode(&fin.obs.far));
+        for (k, &i) in fin.env.iter().enumerate() {
+            let success = out.info[i].expect("a final observation belongs to an ended episode").success;
+            self.p3_counts.add(fired_final[k], success);
+            self.stop_success[i] = Some(success && fired_final[k] && !self.fired_early[i]);
+            self.fired_early[i] = false;
+        }
+        for i in 0..self.layers.len() {
+            if out.info[i].is_some() {
+                self.layers[i] = EnvLayers::default();
+                self.last_markers[i] = std::mem::take(&mut self.markers[i]);
+            } else {
+                self.layers[i].advance(last_odometry(out, i), false, &s);
+            }
+        }
+    }
+
+    fn stopped_on_success(&self, env: usize) -> Option<bool> {
+        self.stop_success.get(env).copied().flatten()
+    }
+
+    fn markers(&self, env: usize) -> Vec<Marker> {
+        self.last_markers.get(env).cloned().unwrap_or_default()
+    }
+
+    fn figures(&self) -> Vec<(&'static str, f64)> {
+        vec![("p3_precision", self.p3_counts.precision()), ("p3_recall", self.p3_counts.recall())]
+    }
 }

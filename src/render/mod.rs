@@ -1,5 +1,6 @@
-//! Headless PNG pictures: a world from above with walls, target, start and trajectory,
-//! and optionally the robot-centric far and near grids of the last step beside it.
+//! Headless PNG pictures: a world from above with walls, target, start and trajectory (with
+//! the hierarchy's goals as green markers and subgoals as small dots, as in the paper's
+//! Fig. 1 and 3), and optionally the robot-centric far and near grids of the last step beside it.
 
 pub mod chart;
 
@@ -28,6 +29,8 @@ const TARGET: Rgb<u8> = Rgb([220, 30, 30]);
 const REACH: Rgb<u8> = Rgb([240, 150, 150]);
 const START: Rgb<u8> = Rgb([20, 160, 60]);
 const PATH: Rgb<u8> = Rgb([30, 90, 220]);
+const GOAL: Rgb<u8> = Rgb([20, 170, 40]);
+const SUBGOAL: Rgb<u8> = Rgb([240, 140, 0]);
 const GRID_FREE: Rgb<u8> = Rgb([255, 255, 255]);
 const GRID_UNKNOWN: Rgb<u8> = Rgb([170, 170, 170]);
 const GRID_OCCUPIED: Rgb<u8> = Rgb([0, 0, 0]);
@@ -43,6 +46,8 @@ pub struct EpisodePicture<'a> {
     pub world: &'a World,
     /// Robot positions, world frame.
     pub trajectory: &'a [Vec2],
+    /// Goals and subgoals, world frame.
+    pub markers: &'a [crate::agent::hrl::Marker],
     pub robot_radius: f32,
     pub reach_distance: f32,
     pub grids: Option<GridPanels<'a>>,
@@ -79,6 +84,12 @@ pub fn draw_episode(pic: &EpisodePicture) -> RgbImage {
     disc(&mut img, target, (pic.world.target_radius * SCALE).max(2.0), TARGET);
     for pair in pic.trajectory.windows(2) {
         line(&mut img, frame.px(pair[0]), frame.px(pair[1]), 1.5, PATH);
+    }
+    for m in pic.markers.iter().filter(|m| !m.goal) {
+        disc(&mut img, frame.px(m.position), 1.5, SUBGOAL);
+    }
+    for m in pic.markers.iter().filter(|m| m.goal) {
+        disc(&mut img, frame.px(m.position), 4.0, GOAL);
     }
     draw_robot(&mut img, &frame, pic.world.start, pic.robot_radius, START);
     if let Some(&last) = pic.trajectory.last() {

@@ -54,7 +54,7 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<()> {
         explore_rng: trainer.rng.clone(),
         env: trainer.env.clone(),
     };
-    let tensors = [td3_entries(&trainer.agent)?, replay_entries(r)].concat();
+    let tensors = [td3_entries("", &trainer.agent)?, replay_entries("", r)].concat();
     let packed = Writer::new(tensors)
         .with_metadata("format", FORMAT)
         .with_metadata("config", &serde_json::to_string(&trainer.cfg)?)
@@ -64,8 +64,9 @@ pub fn save(trainer: &Trainer, path: &Path) -> Result<()> {
     write_atomic(path, &packed)
 }
 
-/// The entries `nets`, `actor_optim` and `critic_optim` of a TD3 learner.
-pub fn td3_entries(agent: &Td3) -> Result<Vec<PackTensor>> {
+/// The entries `{prefix}nets`, `{prefix}actor_optim` and `{prefix}critic_optim` of a TD3
+/// learner (a prefix tells several learners in one file apart).
+pub fn td3_entries(prefix: &str, agent: &Td3) -> Result<Vec<PackTensor>> {
     let nets = Td3Nets {
         actor: agent.nets.actor.clone(),
         critic: agent.nets.critic.clone(),
@@ -75,19 +76,16 @@ pub fn td3_entries(agent: &Td3) -> Result<Vec<PackTensor>> {
     let mut store = BurnpackStore::from_bytes(None);
     nets.save_into(&mut store).context("cannot pack the networks")?;
     Ok(vec![
-        bytes_entry("nets", store.get_bytes().context("cannot pack the networks")?),
-        bytes_entry("actor_optim", agent.actor_optim.into_bytes().context("cannot pack the actor's Adam state")?),
-        bytes_entry("critic_optim", agent.critic_optim.into_bytes().context("cannot pack the critics' Adam state")?),
+        bytes_entry(&format!("{prefix}nets"), store.get_bytes().context("cannot pack the networks")?),
+        bytes_entry(&format!("{prefix}actor_optim"), agent.actor_optim.into_bytes().context("cannot pack the actor's Adam state")?),
+        bytes_entry(&format!("{prefix}critic_optim"), agent.critic_optim.into_bytes().context("cannot pack the critics' Adam state")?),
     ])
 }
 
-/// The entries `replay.*` of a replay buffer's valid rows.
-pub fn replay_entries(r: &ReplayBuffer) -> Vec<PackTensor> {
+/// The entries `{prefix}replay.*` of a replay buffer's valid rows.
+pub fn replay_entries(prefix: &str, r: &ReplayBuffer) -> Vec<PackTensor> {
     let (o, a, n) = (r.obs_dim(), r.act_dim(), r.len());
-    let floats = |name: &str, v: &[f32], shape: Vec<usize>| {
-        let raw: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        PackTensor::new(name.into(), DType::F32, shape, None, Bytes::from_bytes_vec(raw))
-    };
+    let floats = |name: &str, v: &[f32], shape: Vec<usize>| float_entry(&format!("{prefix}{name}"), v, shape);
     vec![
         floats("replay.obs", &r.obs[..n * o], vec![n, o]),
         floats("replay.action", &r.action[..n * a], vec![n, a]),
@@ -97,7 +95,23 @@ pub fn replay_entries(r: &ReplayBuffer) -> Vec<PackTensor> {
     ]
 }
 
-fn bytes_entry(name: &str, b: Bytes) -> PackTensor {
+/// An f32 tensor entry.
+pub fn float_entry(name: &str, v: &[f32], shape: Vec<usize>) -> PackTensor {
+    let raw: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+    PackTensor::new(name.into(), DType::F32, shape, None, Bytes::from_bytes_vec(raw))
+}
+
+/// The f32 values of entry `name`, which must hold `len` of them.
+pub fn floats(reader: &Reader, name: &str, len: usize) -> Result<Vec<f32>> {
+    let raw = entry(reader, name)?;
+    if raw.len() != 4 * len {
+        bail!("entry `{name}` holds {} bytes, expected {}", raw.len(), 4 * len);
+    }
+    Ok(raw.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect())
+}
+
+/// A u8 entry holding `b`.
+pub fn bytes_entry(name: &str, b: Bytes) -> PackTensor {
     PackTensor::new(name.into(), DType::U8, vec![b.len()], None, b)
 }
 
@@ -106,18 +120,19 @@ pub fn entry(reader: &Reader, name: &str) -> Result<Vec<u8>> {
     reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"))
 }
 
-/// Restores the networks alone (entry `nets`) into `agent` (built with the same config).
-pub fn load_nets(reader: &Reader, agent: &mut Td3) -> Result<()> {
-    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, "nets")?)));
-    agent.nets.load_from(&mut store).context("entry `nets` does not fit the configured networks")?;
+/// Restores the networks alone (entry `{prefix}nets`) into `agent` (built with the same config).
+pub fn load_nets(reader: &Reader, prefix: &str, agent: &mut Td3) -> Result<()> {
+    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, &format!("{prefix}nets"))?)));
+    agent.nets.load_from(&mut store).with_context(|| format!("entry `{prefix}nets` does not fit the configured networks"))?;
     Ok(())
 }
 
 /// Restores what [`td3_entries`] saved into `agent` (built with the same config).
-pub fn load_td3(reader: &Reader, agent: &mut Td3, updates: u64, rng: Pcg64Mcg) -> Result<()> {
-    load_nets(reader, agent)?;
+pub fn load_td3(reader: &Reader, prefix: &str, agent: &mut Td3, updates: u64, rng: Pcg64Mcg) -> Result<()> {
+    load_nets(reader, prefix, agent)?;
     let optim = |name: &str, o: burn::optim::ModuleOptimizer| -> Result<_> {
-        o.from_bytes(Bytes::from_bytes_vec(entry(reader, name)?)).with_context(|| format!("invalid entry `{name}`"))
+        let name = format!("{prefix}{name}");
+        o.from_bytes(Bytes::from_bytes_vec(entry(reader, &name)?)).with_context(|| format!("invalid entry `{name}`"))
     };
     agent.actor_optim = optim("actor_optim", agent.actor_optim.clone())?;
     agent.critic_optim = optim("critic_optim", agent.critic_optim.clone())?;
@@ -127,7 +142,7 @@ pub fn load_td3(reader: &Reader, agent: &mut Td3, updates: u64, rng: Pcg64Mcg) -
 }
 
 /// Restores what [`replay_entries`] saved: `len` rows, next write at `head`.
-pub fn load_replay(reader: &Reader, r: &mut ReplayBuffer, len: usize, head: usize) -> Result<()> {
+pub fn load_replay(reader: &Reader, prefix: &str, r: &mut ReplayBuffer, len: usize, head: usize) -> Result<()> {
     let (o, a, n) = (r.obs_dim(), r.act_dim(), len);
     if n > r.capacity() || head >= r.capacity() {
         bail!("replay buffer state does not fit its capacity {}", r.capacity());
@@ -139,13 +154,7 @@ pub fn load_replay(reader: &Reader, r: &mut ReplayBuffer, len: usize, head: usiz
         ("replay.next_obs", &mut r.next_obs, n * o),
         ("replay.not_terminated", &mut r.not_terminated, n),
     ] {
-        let raw = entry(reader, name)?;
-        if raw.len() != 4 * len {
-            bail!("entry `{name}` holds {} bytes, expected {}", raw.len(), 4 * len);
-        }
-        for (d, c) in dst.iter_mut().zip(raw.chunks_exact(4)) {
-            *d = f32::from_le_bytes(c.try_into().expect("4 bytes"));
-        }
+        dst[..len].copy_from_slice(&floats(reader, &format!("{prefix}{name}"), len)?);
     }
     r.head = head;
     r.len = n;
@@ -165,8 +174,8 @@ fn read(path: &Path, device: &Device) -> Result<Trainer> {
     let cfg: TaskConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
     let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
     let mut trainer = Trainer::new(cfg, state.seed, device)?;
-    load_td3(&reader, &mut trainer.agent, state.updates, state.agent_rng)?;
-    load_replay(&reader, &mut trainer.replay, state.replay_len, state.replay_head)?;
+    load_td3(&reader, "", &mut trainer.agent, state.updates, state.agent_rng)?;
+    load_replay(&reader, "", &mut trainer.replay, state.replay_len, state.replay_head)?;
     trainer.rng = state.explore_rng;
     trainer.steps = state.steps;
     if state.env.len() != trainer.cfg.train.envs {

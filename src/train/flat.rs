@@ -11,16 +11,16 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::{Reader, Writer};
+use burn::store::burn_pack::Writer;
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, Window, learning_curves, metrics_csv};
+use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder};
 use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
-use crate::fsutil::{read_burnpack, write_atomic};
+use crate::fsutil::write_atomic;
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
@@ -136,7 +136,7 @@ impl FlatTrainer {
     }
 
     /// One vec step and its updates.
-    fn step(&mut self) -> Result<()> {
+    fn vec_step(&mut self) -> Result<()> {
         let n = self.env.len();
         let td3 = &self.cfg.run.td3;
         let mut normalized = vec![0.0f32; n * ACT_DIM];
@@ -207,30 +207,8 @@ impl FlatTrainer {
         self.wall_before + self.started.elapsed().as_secs_f64()
     }
 
-    /// Trains until `until` env transitions, writing a metrics row every `train.log_every`
-    /// and every run file to `dir` every `train.checkpoint_every` and at the end;
-    /// `progress` sees the trainer after every vec step.
-    pub fn train(&mut self, until: u64, dir: &Path, mut progress: impl FnMut(&Self)) -> Result<()> {
-        let (log_every, checkpoint_every) = (self.cfg.run.train.log_every, self.cfg.run.train.checkpoint_every);
-        while self.steps < until {
-            let before = self.steps;
-            self.step()?;
-            if self.steps / log_every > before / log_every {
-                let row = self.window.row(self.steps, self.episodes, self.curriculum.max_geodesic, self.window_start.elapsed().as_secs_f64(), self.wall_s());
-                self.log.push(row);
-                self.window = Window::default();
-                self.window_start = Instant::now();
-            }
-            if self.steps / checkpoint_every > before / checkpoint_every {
-                self.save(dir)?;
-            }
-            progress(self);
-        }
-        self.save(dir)
-    }
-
     /// Writes every run file to `dir` atomically (see the module docs of [`super`]).
-    pub fn save(&self, dir: &Path) -> Result<()> {
+    fn save_files(&self, dir: &Path) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         write_atomic(&dir.join("config.toml"), self.cfg.to_toml()?.as_bytes())?;
         write_atomic(&dir.join("encoder.bpk"), &self.encoder_bytes)?;
@@ -247,13 +225,13 @@ impl FlatTrainer {
             resumes: self.resumes,
             wall_s: self.wall_s(),
         };
-        let packed = Writer::new([td3_entries(&self.agent)?, replay_entries(&self.replay)].concat())
+        let packed = Writer::new([td3_entries("", &self.agent)?, replay_entries("", &self.replay)].concat())
             .with_metadata("format", FORMAT)
             .with_metadata("state", &serde_json::to_string(&state)?)
             .into_bytes()
             .context("cannot encode the checkpoint")?;
         write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
-        let nets = td3_entries(&self.agent)?.into_iter().filter(|t| t.name == "nets").collect();
+        let nets = td3_entries("", &self.agent)?.into_iter().filter(|t| t.name == "nets").collect();
         let policy = Writer::new(nets).with_metadata("format", POLICY_FORMAT).into_bytes().context("cannot encode the policy")?;
         write_atomic(&dir.join("policy.bpk"), &policy)?;
         write_atomic(&dir.join("metrics.csv"), metrics_csv(&self.log).as_bytes())?;
@@ -264,13 +242,14 @@ impl FlatTrainer {
     /// Continues the run in `dir`: its config, encoder and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
     pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
-        let (cfg, encoder, reader) = open_run(dir, device, "checkpoint.bpk", FORMAT)?;
+        let (cfg, reader) = open_run(dir, "checkpoint.bpk", FORMAT)?;
+        let encoder = read_encoder(dir, "encoder.bpk", device)?;
         let path = dir.join("checkpoint.bpk");
         let state: State = serde_json::from_str(reader.metadata().get("state").context("no `state` entry")?).with_context(|| format!("{}: invalid `state` entry", path.display()))?;
         let mut trainer = Self::start(cfg, encoder, device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
-        load_td3(&reader, &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
-        load_replay(&reader, &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
+        load_td3(&reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
+        load_replay(&reader, "", &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
         trainer.rng = state.explore_rng;
         trainer.steps = state.steps;
         trainer.episodes = state.episodes;
@@ -282,26 +261,56 @@ impl FlatTrainer {
     }
 }
 
-/// A run folder's config, encoder weights and the reader of `file` (of format `format`);
-/// errors name the file.
-fn open_run(dir: &Path, device: &Device, file: &str, format: &str) -> Result<(RunConfig, Vec<u8>, Reader)> {
-    let cfg = RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?;
-    let enc_path = dir.join("encoder.bpk");
-    let encoder = std::fs::read(&enc_path).with_context(|| format!("cannot read the run's encoder {}", enc_path.display()))?;
-    TrainedVae::from_bytes(&encoder, device, &enc_path.display().to_string())?;
-    let path = dir.join(file);
-    let reader = std::fs::read(&path).context("cannot read the file").and_then(|raw| read_burnpack(raw, format)).with_context(|| format!("cannot load {}", path.display()))?;
-    Ok((cfg, encoder, reader))
-}
-
 /// The trained flat agent of the run in `dir` (`policy.bpk`: the networks alone, small
 /// enough to commit), for evaluation and pictures.
 pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy)> {
-    let (cfg, encoder_bytes, reader) = open_run(dir, device, "policy.bpk", POLICY_FORMAT)?;
+    let (cfg, reader) = open_run(dir, "policy.bpk", POLICY_FORMAT)?;
+    let encoder_bytes = read_encoder(dir, "encoder.bpk", device)?;
     let trained = TrainedVae::from_bytes(&encoder_bytes, device, "(the run's encoder)")?;
     let encoder = GridEncoder::new(trained, device);
     let mut agent = Td3::new(cfg.run.td3.clone(), encoder.latent() + OBS_EXTRA, ACT_DIM, device, 0);
-    load_nets(&reader, &mut agent).with_context(|| format!("cannot load {}", dir.join("policy.bpk").display()))?;
+    load_nets(&reader, "", &mut agent).with_context(|| format!("cannot load {}", dir.join("policy.bpk").display()))?;
     let robot = crate::sim::robot::RobotParams::from_config(&cfg.sim);
     Ok((cfg, FlatPolicy::new(encoder, agent, robot)))
+}
+
+impl RunTrainer for FlatTrainer {
+    fn cfg(&self) -> &RunConfig {
+        &self.cfg
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn step(&mut self) -> Result<()> {
+        self.vec_step()
+    }
+
+    fn log_row(&mut self) {
+        let row = self.window.row(self.steps, self.episodes, self.curriculum.max_geodesic, self.window_start.elapsed().as_secs_f64(), self.wall_s());
+        self.log.push(row);
+        self.window = Window::default();
+        self.window_start = Instant::now();
+    }
+
+    fn rows(&self) -> Vec<&MetricsRow> {
+        self.log.iter().collect()
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        self.save_files(dir)
+    }
+
+    fn episodes(&self) -> u64 {
+        self.episodes
+    }
+
+    fn updates(&self) -> u64 {
+        self.agent.updates()
+    }
+
+    fn wall_s(&self) -> f64 {
+        FlatTrainer::wall_s(self)
+    }
 }

@@ -1,9 +1,10 @@
-//! Training runs of the navigation agents: the run config, the curriculum, the metrics and
-//! the run folder, shared by the flat agent ([`flat`]) and the hierarchy.
+//! Training runs of the navigation agents: the run config, the curriculum, the metrics, the
+//! run folder and the training loop, shared by the flat agent ([`flat`]) and the hierarchy
+//! ([`hrl`]).
 //!
 //! A run config is one TOML file: the simulator's sections (`[world]`, `[reward]`,
 //! `[episode]`, …) override `configs/default.toml`, and the run's own sections (`agent`,
-//! `[td3]`, `[train]`, `[flat]`, `[schedule]`) override `configs/train.toml`. Both are
+//! `[td3]`, `[train]`, `[flat]`, `[hrl]`, `[schedule]`) override `configs/train.toml`. Both are
 //! embedded; an unknown field or a bad value is an error naming the field and the file.
 //!
 //! A run folder holds:
@@ -12,15 +13,17 @@
 //! | --- | --- |
 //! | `config.toml` | the resolved config (every field), what `--resume` and `eval --run` read |
 //! | `encoder.bpk` | the frozen far VAE the run was trained with |
+//! | `encoder-near.bpk` | the frozen near VAE (hierarchy only) |
 //! | `checkpoint.bpk` | networks, Adam state, replay buffer, RNGs, counters, curriculum and metrics |
 //! | `policy.bpk` | the networks alone (what `eval` and `render` load; small enough to commit) |
-//! | `metrics.csv` | one row per `train.log_every` env steps |
-//! | `curves.png` | return and success rate over env steps, raw and Savitzky–Golay smoothed |
+//! | `metrics.csv` | one row per `train.log_every` env steps (the hierarchy adds columns per layer) |
+//! | `curves.png` | return and success rate over env steps, raw and Savitzky–Golay smoothed (the hierarchy adds each layer's reward and critic loss) |
 //!
 //! Every file is written atomically, at every `train.checkpoint_every` env steps and at the
 //! end; a killed run loses only the steps after its last checkpoint.
 
 pub mod flat;
+pub mod hrl;
 
 use std::collections::VecDeque;
 use std::path::Path;
@@ -28,7 +31,12 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
+use burn::store::burn_pack::Reader;
+use burn::tensor::Device;
+
+use crate::agent::hrl::HrlSettings;
 use crate::config::{Config, CurriculumConfig, parse_over_defaults};
+use crate::fsutil::read_burnpack;
 use crate::render::chart::{Chart, Series, savitzky_golay};
 use crate::rl::td3::Td3Config;
 use crate::sim::EpisodeInfo;
@@ -36,7 +44,7 @@ use crate::sim::EpisodeInfo;
 /// Embedded defaults of the run sections.
 pub const TRAIN_TOML: &str = include_str!("../../configs/train.toml");
 /// Top-level keys that belong to the run rather than to the simulator.
-const RUN_KEYS: [&str; 5] = ["agent", "td3", "train", "flat", "schedule"];
+const RUN_KEYS: [&str; 6] = ["agent", "td3", "train", "flat", "hrl", "schedule"];
 
 /// Which agent a run trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -44,6 +52,8 @@ const RUN_KEYS: [&str; 5] = ["agent", "td3", "train", "flat", "schedule"];
 pub enum AgentKind {
     /// One TD3 actor over the far latent, velocity and last action (the paper's baseline).
     Flat,
+    /// The three-layer hierarchy, TD3 on every layer.
+    Hrl,
 }
 
 /// The run's own sections.
@@ -54,6 +64,7 @@ pub struct RunSections {
     pub td3: Td3Config,
     pub train: TrainSettings,
     pub flat: FlatSettings,
+    pub hrl: HrlSettings,
     pub schedule: CurriculumSchedule,
 }
 
@@ -124,6 +135,7 @@ impl RunConfig {
 
     pub fn validate(&self) -> Result<()> {
         self.run.td3.validate()?;
+        self.run.hrl.validate()?;
         let (t, s) = (&self.run.train, &self.run.schedule);
         anyhow::ensure!(t.envs > 0, "field `train.envs` must be >= 1");
         anyhow::ensure!(t.checkpoint_every > 0, "field `train.checkpoint_every` must be >= 1");
@@ -140,6 +152,62 @@ impl RunConfig {
         table.extend(toml::Table::try_from(&self.run)?);
         Ok(format!("# Resolved run config: every field, as this run used it.\n{}", toml::to_string(&table)?))
     }
+}
+
+/// A run folder's config and the reader of its `file` (of format `format`); errors name
+/// the file.
+pub fn open_run(dir: &Path, file: &str, format: &str) -> Result<(RunConfig, Reader)> {
+    let cfg = RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?;
+    let path = dir.join(file);
+    let reader = std::fs::read(&path).context("cannot read the file").and_then(|raw| read_burnpack(raw, format)).with_context(|| format!("cannot load {}", path.display()))?;
+    Ok((cfg, reader))
+}
+
+/// The bytes of the run's encoder weights `file`, checked to load on `device`.
+pub fn read_encoder(dir: &Path, file: &str, device: &Device) -> Result<Vec<u8>> {
+    let path = dir.join(file);
+    let bytes = std::fs::read(&path).with_context(|| format!("cannot read the run's encoder {}", path.display()))?;
+    crate::vae::TrainedVae::from_bytes(&bytes, device, &path.display().to_string())?;
+    Ok(bytes)
+}
+
+/// What the training loop needs of a trainer.
+pub trait RunTrainer {
+    fn cfg(&self) -> &RunConfig;
+    /// Env transitions so far.
+    fn steps(&self) -> u64;
+    /// One vec step and its updates.
+    fn step(&mut self) -> Result<()>;
+    /// Closes the metrics window into a new row.
+    fn log_row(&mut self);
+    /// The rows so far (their common columns).
+    fn rows(&self) -> Vec<&MetricsRow>;
+    /// Writes every run file to `dir` atomically.
+    fn save(&self, dir: &Path) -> Result<()>;
+    fn episodes(&self) -> u64;
+    /// Gradient updates so far, all learners together.
+    fn updates(&self) -> u64;
+    /// Wall seconds of training so far, resumed runs included.
+    fn wall_s(&self) -> f64;
+}
+
+/// Trains until `until` env transitions, writing a metrics row every `train.log_every` and
+/// every run file to `dir` every `train.checkpoint_every` and at the end; `progress` sees
+/// the trainer after every vec step.
+pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, mut progress: impl FnMut(&T)) -> Result<()> {
+    let (log_every, checkpoint_every) = (trainer.cfg().run.train.log_every, trainer.cfg().run.train.checkpoint_every);
+    while trainer.steps() < until {
+        let before = trainer.steps();
+        trainer.step()?;
+        if trainer.steps() / log_every > before / log_every {
+            trainer.log_row();
+        }
+        if trainer.steps() / checkpoint_every > before / checkpoint_every {
+            trainer.save(dir)?;
+        }
+        progress(trainer);
+    }
+    trainer.save(dir)
 }
 
 /// The state of the curriculum.

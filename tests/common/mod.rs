@@ -88,3 +88,59 @@ pub fn gpu_or_skip(test: &str) -> Option<GpuContext> {
         }
     }
 }
+
+/// A fresh scratch folder for test `name` of `suite`.
+pub fn scratch(suite: &str, name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("hrlnav-{suite}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs the `hrlnav` binary with `args`.
+pub fn hrlnav(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(args).output().expect("binary runs")
+}
+
+/// The `step` column of a run folder's `metrics.csv` (empty before the first checkpoint).
+pub fn metric_steps(dir: &std::path::Path) -> Vec<u64> {
+    std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default().lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+}
+
+/// Trains the run config `config` (`total` steps, a checkpoint every 2 rows) in `dir/run`,
+/// kills it with SIGKILL after two checkpoints, checks that a second start is refused, and
+/// resumes it to the end: rows before the checkpoint kept as they were, steps continuous,
+/// the config unchanged and every `files` present. Returns the run folder.
+pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &[&str]) -> std::path::PathBuf {
+    use std::time::{Duration, Instant};
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let run = dir.join("run");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"]).spawn().unwrap();
+    let t0 = Instant::now();
+    while metric_steps(&run).len() < 4 {
+        assert!(t0.elapsed() < Duration::from_secs(300), "no second checkpoint after 5 minutes");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let saved = metric_steps(&run);
+    assert!(*saved.last().unwrap() < total, "killed before the end: {saved:?}");
+    let saved_config = std::fs::read_to_string(run.join("config.toml")).unwrap();
+
+    let again = hrlnav(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap()]);
+    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("--resume"), "a second start must not overwrite the run");
+
+    let out = hrlnav(&["train", "--resume", run.to_str().unwrap(), "--threads", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains(&format!("{total} env steps")), "{}", String::from_utf8_lossy(&out.stdout));
+    let steps = metric_steps(&run);
+    assert_eq!(&steps[..saved.len()], &saved[..], "rows before the checkpoint are kept as they were");
+    assert!(steps.windows(2).all(|w| w[0] < w[1]) && *steps.last().unwrap() == total, "{steps:?}");
+    assert_eq!(std::fs::read_to_string(run.join("config.toml")).unwrap(), saved_config);
+    for f in files {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    run
+}

@@ -1,0 +1,88 @@
+//! `hrlnav report`: the paper's Table 1 (random walker, flat agent, hierarchy × rooms,
+//! mazes × success, SPL) with our evaluations beside the paper's numbers.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use crate::eval::Summary;
+
+/// Table 1 of the paper: `(agent, world, success, SPL)`.
+pub const PAPER: [(&str, &str, f64, f64); 6] = [
+    ("random", "rooms", 0.016, 0.015),
+    ("flat", "rooms", 0.664, 0.573),
+    ("hrl", "rooms", 0.969, 0.782),
+    ("random", "mazes", 0.003, 0.003),
+    ("flat", "mazes", 0.342, 0.306),
+    ("hrl", "mazes", 0.581, 0.452),
+];
+
+/// One evaluated cell: `summary` is `None` when its run folder does not exist.
+#[derive(Debug, Clone, Serialize)]
+pub struct Cell {
+    pub agent: String,
+    pub world: String,
+    pub run: Option<PathBuf>,
+    pub summary: Option<Summary>,
+}
+
+fn paper(agent: &str, world: &str) -> (f64, f64) {
+    PAPER.iter().find(|p| p.0 == agent && p.1 == world).map(|p| (p.2, p.3)).expect("the paper has every cell")
+}
+
+/// The Markdown table: per agent and world, ours beside the paper's, success and SPL.
+pub fn table_md(cells: &[Cell]) -> String {
+    let label = |a: &str| match a {
+        "random" => "random walker",
+        "flat" => "flat",
+        _ => "hierarchical",
+    };
+    let trials = cells.iter().filter_map(|c| c.summary.as_ref()).map(|s| (s.trials, s.seed)).next();
+    let mut s = String::from("# Table 1: ours beside the paper's\n\n");
+    if let Some((n, seed)) = trials {
+        s += &format!("Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Regenerate with `cargo run --release -- report`.\n\n", seed + n as u64 - 1);
+    }
+    s += "| env | metric | random walker (ours / paper) | flat (ours / paper) | hierarchical (ours / paper) |\n| --- | --- | --- | --- | --- |\n";
+    for world in ["rooms", "mazes"] {
+        for (metric, pick) in [("success", 0usize), ("SPL", 1)] {
+            s += &format!("| {world} | {metric} |");
+            for agent in ["random", "flat", "hrl"] {
+                let p = paper(agent, world);
+                let p = if pick == 0 { p.0 } else { p.1 };
+                let ours = cells.iter().find(|c| c.agent == agent && c.world == world).and_then(|c| c.summary.as_ref());
+                s += &match ours {
+                    Some(o) => {
+                        let v = if pick == 0 { o.success } else { o.spl };
+                        format!(" **{v:.3}** / {p:.3}{} |", if v >= p { "" } else { " (short)" })
+                    }
+                    None => format!(" not trained / {p:.3} |"),
+                };
+            }
+            s.push('\n');
+        }
+    }
+    s += "\n## Details\n\n| env | agent | run | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    let extra = |sum: &Summary, k: &str| sum.extra.get(k).map_or("".into(), |v| if v.is_finite() { format!("{v:.3}") } else { "n/a".into() });
+    for c in cells {
+        let run = c.run.as_ref().map_or("—".into(), |r| format!("`{}`", r.display()));
+        match &c.summary {
+            Some(o) => {
+                s += &format!(
+                    "| {} | {} | {run} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} | {} |\n",
+                    c.world,
+                    label(&c.agent),
+                    o.success,
+                    o.spl,
+                    o.collision,
+                    o.timeout,
+                    o.mean_path_length,
+                    extra(o, "p3_precision"),
+                    extra(o, "p3_recall"),
+                    extra(o, "success_p3_stop")
+                )
+            }
+            None => s += &format!("| {} | {} | {run} | not trained | | | | | | | |\n", c.world, label(&c.agent)),
+        }
+    }
+    s
+}
