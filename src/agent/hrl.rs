@@ -199,6 +199,9 @@ pub struct P3Settings {
     pub update_every: u64,
     /// Capacity of each of its two sample rings (reached / not reached).
     pub buffer_size: usize,
+    /// Running envs per vec step whose current far latent joins the "not reached" samples,
+    /// so that they follow the states' own distribution (near-target states included).
+    pub negatives_per_step: usize,
 }
 
 impl HrlSettings {

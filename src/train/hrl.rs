@@ -21,8 +21,8 @@
 //!    - Hindsight transitions stop for good once a layer's running reward passes its
 //!      `hindsight_until`.
 //! 4. `p3` collects the far latents of every episode's final observation (reached when the
-//!    episode succeeded) and of L3's observations (never reached) and learns on balanced
-//!    batches; each layer makes `updates_per_transition` updates per transition it collected.
+//!    episode succeeded), of L3's observations and of a few random running envs per step
+//!    (never reached: reaching ends the episode) and learns on balanced batches; each layer makes `updates_per_transition` updates per transition it collected.
 //!
 //! Collision or target ends the episode for all three layers with the terminal flag; a
 //! time-out bootstraps.
@@ -449,6 +449,18 @@ impl HrlTrainer {
         for (k, &i) in out.final_obs.env.iter().enumerate() {
             next_far[i * ff..(i + 1) * ff].copy_from_slice(&out.final_obs.obs.far[k * ff..(k + 1) * ff]);
             next_near[i * nf..(i + 1) * nf].copy_from_slice(&out.final_obs.obs.near[k * nf..(k + 1) * nf]);
+        }
+
+        // p3's "not reached" samples from random running envs' current observations.
+        let running: Vec<usize> = (0..n).filter(|&i| !ended[i]).collect();
+        if !running.is_empty() && s.p3.negatives_per_step > 0 {
+            let t_encode = Instant::now();
+            let rows: Vec<usize> = (0..s.p3.negatives_per_step).map(|_| running[self.rng.random_range(0..running.len())]).collect();
+            let latents = self.agent.far.encode(&gather(&out.obs.far, ff, &rows));
+            for latent in latents.chunks_exact(self.agent.far.latent()) {
+                self.p3_sample(latent, false);
+            }
+            self.window.encode_s += t_encode.elapsed().as_secs_f64();
         }
 
         // 3. L1's transitions, every env.
