@@ -17,6 +17,11 @@
 //!    - Hindsight goals: a missed subgoal's L1 steps (a missed goal's L2 transitions) are
 //!      stored again with the position actually reached as their (sub)goal, `r_prog`
 //!      recomputed.
+//!    - A (sub)goal whose span ended in a collision is stored with the action as issued
+//!      too: the hindsight action stops at the wall, and without the issued one the critic
+//!      never learns that (sub)goals inside walls end episodes (measured in mazes: 220 of
+//!      270 evaluation collisions happened under a subgoal within the robot's radius of a
+//!      wall, 2.5 % of all subgoals).
 //!    - A tested (sub)goal that was missed adds a `test_penalty` transition, terminal.
 //!    - Hindsight transitions stop for good once a layer's running reward passes its
 //!      `hindsight_until`.
@@ -442,6 +447,7 @@ impl HrlTrainer {
         let ended: Vec<bool> = out.info.iter().map(|i| i.is_some()).collect();
         let odometry: Vec<[f32; 3]> = (0..n).map(|i| last_odometry(&out, i)).collect();
         let infos: Vec<_> = out.info.to_vec();
+        let collided: Vec<bool> = infos.iter().map(|i| i.is_some_and(|i| i.collision)).collect();
         // Next observations' grids: the final ones for ended episodes.
         let mut next_far = out.obs.far.clone();
         let mut next_near = out.obs.near.clone();
@@ -495,6 +501,11 @@ impl HrlTrainer {
             let reward = p.r_env + r_prog(e.prog2_at_subgoal, a.prog2, e.goal.length().max(s.goal_threshold), a.d2, s.prog_bonus);
             let action = if self.hindsight[1] { s.hindsight_subgoal_action(e.sub_motion, e.steps_used, &robot).to_vec() } else { p.action.clone() };
             self.push(Layer::L2, &p.obs, &action, reward, &next, terminated[i] || a.d2);
+            if collided[i] && self.hindsight[1] {
+                // The hindsight action stops at the wall; the subgoal L2 issued, usually
+                // inside it, must carry the collision too, or the actor keeps choosing it.
+                self.push(Layer::L2, &p.obs, &p.action, reward, &next, true);
+            }
             if e.sub_testing && !a.d1 && !terminated[i] {
                 self.push(Layer::L2, &p.obs, &p.action, s.test_penalty, &next, true);
             }
@@ -520,6 +531,9 @@ impl HrlTrainer {
             let reward = p.r_env + r_act(s.goal(&p.action), s.act_reward);
             let action = if self.hindsight[2] { s.hindsight_goal_action(e.goal_motion.translation).to_vec() } else { p.action.clone() };
             self.push(Layer::L3, &p.obs, &action, reward, next, terminated[i]);
+            if collided[i] && self.hindsight[2] {
+                self.push(Layer::L3, &p.obs, &p.action, reward, next, true);
+            }
             if e.goal_testing && !a.d2 && !terminated[i] {
                 self.push(Layer::L3, &p.obs, &p.action, s.test_penalty, next, true);
             }
