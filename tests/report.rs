@@ -1,0 +1,33 @@
+//! `hrlnav report`'s table: ours beside the paper's Table 1, shortfalls marked, missing runs
+//! shown as such.
+
+use hrlnav::eval::Summary;
+use hrlnav::report::{Cell, PAPER, table_md};
+use hrlnav::sim::EpisodeInfo;
+
+fn summary(agent: &str, world: &str, successes: usize, trials: usize) -> Summary {
+    let ep = |success: bool| EpisodeInfo { success, collision: !success, timeout: false, steps: 10, return_env: 0.0, path_length: 2.0, shortest_path: Some(1.0) };
+    let episodes: Vec<EpisodeInfo> = (0..trials).map(|k| ep(k < successes)).collect();
+    Summary::new(agent, world, 1_000_000, &episodes)
+}
+
+#[test]
+fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
+    let cells = vec![
+        Cell { agent: "random".into(), world: "rooms".into(), run: None, summary: Some(summary("random", "rooms", 1, 10)) },
+        Cell { agent: "hrl".into(), world: "rooms".into(), run: Some("results/hrl/rooms".into()), summary: Some(summary("hrl", "rooms", 5, 10)) },
+        Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), summary: None },
+    ];
+    let md = table_md(&cells);
+    let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
+    let rooms_success = row("| rooms | success |");
+    // Random walker 0.1 beats the paper's 0.016 (no mark); the hierarchy's 0.5 is short of 0.969.
+    assert!(rooms_success.contains("**0.100** / 0.016 |"), "{rooms_success}");
+    assert!(rooms_success.contains("**0.500** / 0.969 (short)"), "{rooms_success}");
+    assert!(rooms_success.contains("not trained / 0.664"), "the flat rooms cell has no run: {rooms_success}");
+    // SPL of a success with path 2 m against a shortest 1 m is 0.5 per success.
+    assert!(row("| rooms | SPL |").contains("**0.250** / 0.782 (short)"));
+    assert!(row("| mazes | success |").contains("not trained / 0.342"));
+    assert!(md.contains("Every cell: 10 trials, evaluation seeds 1000000…1000009"), "the trials are stated: {md}");
+    assert_eq!(PAPER.len(), 6);
+}
