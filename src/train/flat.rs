@@ -18,7 +18,7 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder};
+use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state};
 use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
 use crate::fsutil::write_atomic;
 use crate::rl::ActionBounds;
@@ -245,7 +245,7 @@ impl FlatTrainer {
         let (cfg, reader) = open_run(dir, "checkpoint.bpk", FORMAT)?;
         let encoder = read_encoder(dir, "encoder.bpk", device)?;
         let path = dir.join("checkpoint.bpk");
-        let state: State = serde_json::from_str(reader.metadata().get("state").context("no `state` entry")?).with_context(|| format!("{}: invalid `state` entry", path.display()))?;
+        let state: State = read_state(&reader, &path)?;
         let mut trainer = Self::start(cfg, encoder, device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
         load_td3(&reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;

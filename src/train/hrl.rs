@@ -45,7 +45,7 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, open_run, read_encoder};
+use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state};
 use crate::agent::hrl::{
     EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L2_EXTRA, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
 };
@@ -716,7 +716,7 @@ impl HrlTrainer {
         let far = read_encoder(dir, "encoder.bpk", device)?;
         let near = read_encoder(dir, "encoder-near.bpk", device)?;
         let path = dir.join("checkpoint.bpk");
-        let state: State = serde_json::from_str(reader.metadata().get("state").context("no `state` entry")?).with_context(|| format!("{}: invalid `state` entry", path.display()))?;
+        let state: State = read_state(&reader, &path)?;
         let mut t = Self::start(cfg, [far, near], device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
         for layer in LAYERS {

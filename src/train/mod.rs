@@ -163,6 +163,11 @@ pub fn open_run(dir: &Path, file: &str, format: &str) -> Result<(RunConfig, Read
     Ok((cfg, reader))
 }
 
+/// The JSON `state` metadata entry of a checkpoint read from `path`.
+pub fn read_state<T: serde::de::DeserializeOwned>(reader: &Reader, path: &Path) -> Result<T> {
+    serde_json::from_str(reader.metadata().get("state").with_context(|| format!("{}: no `state` entry", path.display()))?).with_context(|| format!("{}: invalid `state` entry", path.display()))
+}
+
 /// The bytes of the run's encoder weights `file`, checked to load on `device`.
 pub fn read_encoder(dir: &Path, file: &str, device: &Device) -> Result<Vec<u8>> {
     let path = dir.join(file);
