@@ -11,16 +11,14 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::Writer;
 use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state};
+use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state, write_run_files, RunFiles};
 use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
-use crate::fsutil::write_atomic;
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
@@ -209,9 +207,6 @@ impl FlatTrainer {
 
     /// Writes every run file to `dir` atomically (see the module docs of [`super`]).
     fn save_files(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        write_atomic(&dir.join("config.toml"), self.cfg.to_toml()?.as_bytes())?;
-        write_atomic(&dir.join("encoder.bpk"), &self.encoder_bytes)?;
         let state = State {
             steps: self.steps,
             episodes: self.episodes,
@@ -225,18 +220,20 @@ impl FlatTrainer {
             resumes: self.resumes,
             wall_s: self.wall_s(),
         };
-        let packed = Writer::new([td3_entries("", &self.agent)?, replay_entries("", &self.replay)].concat())
-            .with_metadata("format", FORMAT)
-            .with_metadata("state", &serde_json::to_string(&state)?)
-            .into_bytes()
-            .context("cannot encode the checkpoint")?;
-        write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
-        let nets = td3_entries("", &self.agent)?.into_iter().filter(|t| t.name == "nets").collect();
-        let policy = Writer::new(nets).with_metadata("format", POLICY_FORMAT).into_bytes().context("cannot encode the policy")?;
-        write_atomic(&dir.join("policy.bpk"), &policy)?;
-        write_atomic(&dir.join("metrics.csv"), metrics_csv(&self.log).as_bytes())?;
-        let title = format!("flat agent, {}", self.cfg.sim.world.kind.name());
-        crate::render::chart::save_stack(&learning_curves(&title, &self.log), &dir.join("curves.png"))
+        write_run_files(
+            dir,
+            RunFiles {
+                cfg: &self.cfg,
+                encoders: &[("encoder.bpk", &self.encoder_bytes)],
+                checkpoint: [td3_entries("", &self.agent)?, replay_entries("", &self.replay)].concat(),
+                checkpoint_format: FORMAT,
+                state: serde_json::to_string(&state)?,
+                policy: td3_entries("", &self.agent)?.into_iter().filter(|t| t.name == "nets").collect(),
+                policy_format: POLICY_FORMAT,
+                metrics_csv: metrics_csv(&self.log),
+                curves: learning_curves(&format!("flat agent, {}", self.cfg.sim.world.kind.name()), &self.log),
+            },
+        )
     }
 
     /// Continues the run in `dir`: its config, encoder and checkpoint; the envs start new

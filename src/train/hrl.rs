@@ -36,7 +36,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::{Bytes, Reader, Tensor as PackTensor, Writer};
+use burn::store::burn_pack::{Bytes, Reader, Tensor as PackTensor};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use glam::Vec2;
@@ -45,11 +45,10 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state};
+use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files, RunFiles};
 use crate::agent::hrl::{
     EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L2_EXTRA, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
 };
-use crate::fsutil::write_atomic;
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
@@ -420,11 +419,13 @@ impl HrlTrainer {
             let mut explorer = Explorer { rng: &mut self.rng, settings: &s, warm_up };
             self.agent.act(&mut self.layers, self.env.obs(), &mut explorer, &mut actions)
         };
+        let d3 = self.replay[2].obs_dim();
         for (k, &i) in issued.goal_rows.iter().enumerate() {
-            self.pending3[i] = Pending { obs: issued.l3_obs[k * self.replay[2].obs_dim()..][..self.replay[2].obs_dim()].to_vec(), action: issued.l3_action[k * L3_ACT..(k + 1) * L3_ACT].to_vec(), ..Default::default() };
+            let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
+            self.pending3[i] = Pending { obs: obs.to_vec(), action: issued.l3_action[k * L3_ACT..(k + 1) * L3_ACT].to_vec(), ..Default::default() };
             self.history2[i].clear();
             // L3 never acts where the target is reached (that ends the episode).
-            self.p3_sample(&issued.l3_obs[k * self.replay[2].obs_dim()..][..self.replay[2].obs_dim()].to_vec(), false);
+            self.p3_sample(obs, false);
         }
         let d2 = self.replay[1].obs_dim();
         for (k, &i) in issued.sub_rows.iter().enumerate() {
@@ -660,10 +661,6 @@ impl HrlTrainer {
     }
 
     fn save_files(&self, dir: &Path) -> Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        write_atomic(&dir.join("config.toml"), self.cfg.to_toml()?.as_bytes())?;
-        write_atomic(&dir.join("encoder.bpk"), &self.encoder_bytes[0])?;
-        write_atomic(&dir.join("encoder-near.bpk"), &self.encoder_bytes[1])?;
         let a = &self.agent;
         let td3s = [&a.l1, &a.l2, &a.l3];
         let state = State {
@@ -692,21 +689,24 @@ impl HrlTrainer {
         for (name, ring) in [("p3.reached", &self.p3_data[0]), ("p3.not_reached", &self.p3_data[1])] {
             tensors.push(float_entry(name, &ring.data[..ring.len * ring.width], vec![ring.len, ring.width]));
         }
-        let packed = Writer::new(tensors)
-            .with_metadata("format", FORMAT)
-            .with_metadata("state", &serde_json::to_string(&state)?)
-            .into_bytes()
-            .context("cannot encode the checkpoint")?;
-        write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
         let mut nets: Vec<PackTensor> = self.p3_entries()?.into_iter().filter(|t| t.name == "p3.net").collect();
         for k in 0..3 {
             nets.extend(td3_entries(PREFIX[k], td3s[k])?.into_iter().filter(|t| t.name == format!("{}nets", PREFIX[k])));
         }
-        let policy = Writer::new(nets).with_metadata("format", POLICY_FORMAT).into_bytes().context("cannot encode the policy")?;
-        write_atomic(&dir.join("policy.bpk"), &policy)?;
-        write_atomic(&dir.join("metrics.csv"), metrics_csv(&self.log).as_bytes())?;
-        let title = format!("hierarchy, {}", self.cfg.sim.world.kind.name());
-        crate::render::chart::save_stack(&curves(&title, &self.log), &dir.join("curves.png"))
+        write_run_files(
+            dir,
+            RunFiles {
+                cfg: &self.cfg,
+                encoders: &[("encoder.bpk", &self.encoder_bytes[0]), ("encoder-near.bpk", &self.encoder_bytes[1])],
+                checkpoint: tensors,
+                checkpoint_format: FORMAT,
+                state: serde_json::to_string(&state)?,
+                policy: nets,
+                policy_format: POLICY_FORMAT,
+                metrics_csv: metrics_csv(&self.log),
+                curves: curves(&format!("hierarchy, {}", self.cfg.sim.world.kind.name()), &self.log),
+            },
+        )
     }
 
     /// Continues the run in `dir`: its config, encoders and checkpoint; the envs start new

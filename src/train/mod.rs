@@ -163,6 +163,39 @@ pub fn open_run(dir: &Path, file: &str, format: &str) -> Result<(RunConfig, Read
     Ok((cfg, reader))
 }
 
+/// What a trainer writes into its run folder (see the module docs).
+pub struct RunFiles<'a> {
+    pub cfg: &'a RunConfig,
+    /// `(file name, weights)` of the run's frozen encoders.
+    pub encoders: &'a [(&'a str, &'a [u8])],
+    /// The checkpoint's tensors, `format` and JSON `state` entries.
+    pub checkpoint: Vec<burn::store::burn_pack::Tensor>,
+    pub checkpoint_format: &'a str,
+    pub state: String,
+    /// The networks alone and the policy file's `format`.
+    pub policy: Vec<burn::store::burn_pack::Tensor>,
+    pub policy_format: &'a str,
+    pub metrics_csv: String,
+    pub curves: Vec<Chart>,
+}
+
+/// Writes every run file to `dir`, each atomically.
+pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
+    use crate::fsutil::write_atomic;
+    use burn::store::burn_pack::Writer;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    write_atomic(&dir.join("config.toml"), f.cfg.to_toml()?.as_bytes())?;
+    for (name, bytes) in f.encoders {
+        write_atomic(&dir.join(name), bytes)?;
+    }
+    let packed = Writer::new(f.checkpoint).with_metadata("format", f.checkpoint_format).with_metadata("state", &f.state).into_bytes().context("cannot encode the checkpoint")?;
+    write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
+    let policy = Writer::new(f.policy).with_metadata("format", f.policy_format).into_bytes().context("cannot encode the policy")?;
+    write_atomic(&dir.join("policy.bpk"), &policy)?;
+    write_atomic(&dir.join("metrics.csv"), f.metrics_csv.as_bytes())?;
+    crate::render::chart::save_stack(&f.curves, &dir.join("curves.png"))
+}
+
 /// The JSON `state` metadata entry of a checkpoint read from `path`.
 pub fn read_state<T: serde::de::DeserializeOwned>(reader: &Reader, path: &Path) -> Result<T> {
     serde_json::from_str(reader.metadata().get("state").with_context(|| format!("{}: no `state` entry", path.display()))?).with_context(|| format!("{}: invalid `state` entry", path.display()))
