@@ -7,7 +7,7 @@
 mod common;
 
 use glam::Vec2;
-use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
+use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, lidar_sectors, r_act, r_prog, reached};
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::sim::{Action, VecEnv};
@@ -54,6 +54,16 @@ fn reaching_and_the_intrinsic_rewards() {
     assert!((r - (0.15 / 0.4 + 1.0)).abs() < 1e-6);
     assert!(r_prog(Vec2::new(0.3, 0.0), Vec2::new(0.4, 0.0), 0.3, false, 1.0) < 0.0, "moving away is penalised");
     assert!((r_act(Vec2::new(0.6, 0.8), 0.01) - 0.01).abs() < 1e-7);
+}
+
+#[test]
+fn lidar_sectors_are_the_nearest_return_per_sector_cut_to_range() {
+    // 8 beams in 4 sectors of 2: the nearer of each pair, cut to 2 m, over 2 m.
+    let ranges = [3.0, 1.0, 0.5, 0.4, 10.0, 10.0, 1.5, 2.5];
+    assert_eq!(lidar_sectors(&ranges, 4, 2.0), vec![0.5, 0.2, 1.0, 0.75]);
+    // Sectors that do not divide the beams still cover each beam exactly once.
+    assert_eq!(lidar_sectors(&ranges, 3, 2.0), vec![0.25, 0.2, 0.75]);
+    assert!(lidar_sectors(&ranges, 0, 2.0).is_empty());
 }
 
 fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
@@ -116,7 +126,7 @@ fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved
 
 #[test]
 fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n", "t").unwrap();
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\n", "t").unwrap();
     let agent = untrained_agent(&cfg);
     let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 5).unwrap();
     let obs = env.reset(3).unwrap().clone();
@@ -134,7 +144,15 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     // L3 saw exactly those rows' far latents, encoded alone.
     assert_eq!(issued.l3_obs, agent.far.encode(&gather(&obs.far, obs.far_floats, &[0, 2])));
     assert_eq!(issued.l3_action.len(), 2 * 2);
-    assert_eq!(issued.l2_obs.len(), 3 * (agent.near.latent() + 2));
+    // L2 saw those rows' near latents, then their lidar sectors, then prog2.
+    let (zn, d2) = (agent.near.latent(), agent.near.latent() + 12 + 2);
+    assert_eq!(issued.l2_obs.len(), 3 * d2);
+    let near = agent.near.encode(&gather(&obs.near, obs.near_floats, &[0, 2, 3]));
+    for (k, i) in [0, 2, 3].into_iter().enumerate() {
+        let row = &issued.l2_obs[k * d2..(k + 1) * d2];
+        assert_eq!(&row[..zn], &near[k * zn..(k + 1) * zn]);
+        assert_eq!(row[zn..zn + 12], lidar_sectors(&obs.ranges[i * obs.beams..(i + 1) * obs.beams], 12, 2.0)[..]);
+    }
     // Untouched envs keep their goal and subgoal; L1 acts for all within the robot's limits.
     for i in [1, 4] {
         assert_eq!(layers[i], before[i]);
@@ -209,7 +227,7 @@ fn evaluation_follows_the_hierarchy_through_episodes_with_markers_and_p3_figures
     assert!(stop <= summary.success, "p3 cannot stop more episodes in success than succeeded");
 }
 
-const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn hrl_configs_name_bad_fields() {

@@ -12,8 +12,12 @@
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
 //! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent `[z_far]` | goal `(x, y) · goal_range` |
-//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, `prog2 / goal_range` `[z_near + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
+//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors, `prog2 / goal_range` `[z_near + K + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
+//!
+//! L2's lidar sectors (`K = l2_lidar_sectors`, 0 in the paper's design) are the nearest
+//! return per sector of the scan, cut to `l2_lidar_range`: the near latent alone draws walls
+//! too vaguely (occupied IoU 0.28) for subgoals 0.3 m away from a 0.2 m robot.
 //!
 //! `d3 = p3(far latent)`, a classifier trained on the env's ground truth, says "target
 //! reached"; the simulator's own termination ends training episodes, and evaluation reports
@@ -143,10 +147,21 @@ pub struct HrlSettings {
     /// without noise until it ends, and missing it costs `test_penalty`, terminal.
     pub test_probability: f32,
     pub test_penalty: f32,
+    /// Sectors of the lidar scan whose nearest return L2 sees beside the near latent; 0 (the
+    /// paper's design, and runs from before this field) for none.
+    #[serde(default)]
+    pub l2_lidar_sectors: usize,
+    /// Those returns are cut to this range, m (the paper's 2 m line of sight for L2).
+    #[serde(default = "default_l2_lidar_range")]
+    pub l2_lidar_range: f32,
     pub l1: LayerSettings,
     pub l2: LayerSettings,
     pub l3: LayerSettings,
     pub p3: P3Settings,
+}
+
+fn default_l2_lidar_range() -> f32 {
+    2.0
 }
 
 /// One layer's learner and exploration, over the run's `[td3]` section.
@@ -214,6 +229,7 @@ impl HrlSettings {
         ensure(self.subgoals_per_goal > 0, "field `hrl.subgoals_per_goal` must be >= 1")?;
         ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
+        ensure(self.l2_lidar_range > 0.0, "field `hrl.l2_lidar_range` must be > 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
             ensure(l.updates_per_transition >= 0.0, &format!("field `hrl.{name}.updates_per_transition` must be >= 0"))?;
@@ -264,6 +280,21 @@ impl HrlSettings {
     pub fn l2_extra(&self, prog2: Vec2) -> [f32; L2_EXTRA] {
         [prog2.x / self.goal_range, prog2.y / self.goal_range]
     }
+}
+
+/// The lidar as L2 sees it beside the near grid: the nearest return in each of `sectors`
+/// equal sectors of one scan (`ranges [B]`, in beam order), cut to `range` and divided by it,
+/// `[sectors]` in `[0, 1]`.
+pub fn lidar_sectors(ranges: &[f32], sectors: usize, range: f32) -> Vec<f32> {
+    let mut nearest = vec![range; sectors];
+    if sectors == 0 {
+        return nearest;
+    }
+    for (b, &r) in ranges.iter().enumerate() {
+        let k = b * sectors / ranges.len();
+        nearest[k] = nearest[k].min(r);
+    }
+    nearest.iter().map(|r| r / range).collect()
 }
 
 /// One env's layer state: its goal and subgoal, the motion since each was issued, the
@@ -421,7 +452,7 @@ pub struct Issued {
     pub goal_rows: Vec<usize>,
     pub l3_obs: Vec<f32>,
     pub l3_action: Vec<f32>,
-    /// Envs that got a new subgoal, their L2 observations `[S, z_near + 2]` and actions `[S, 3]`.
+    /// Envs that got a new subgoal, their L2 observations `[S, z_near + K + 2]` and actions `[S, 3]`.
     pub sub_rows: Vec<usize>,
     pub l2_obs: Vec<f32>,
     pub l2_action: Vec<f32>,
@@ -455,7 +486,7 @@ impl HrlAgent {
         let layer_seed = |k: u64| seed.wrapping_add(k << 32);
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
-            l2: Td3::new(settings.l2.td3(td3), zn + L2_EXTRA, L2_ACT, device, layer_seed(2)),
+            l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors + L2_EXTRA, L2_ACT, device, layer_seed(2)),
             l3: Td3::new(settings.l3.td3(td3), zf, L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
@@ -464,6 +495,25 @@ impl HrlAgent {
             near,
             robot,
         }
+    }
+
+    /// Floats of L2's sensing: the near latent, then the lidar sectors.
+    pub fn l2_sensing_dim(&self) -> usize {
+        self.near.latent() + self.settings.l2_lidar_sectors
+    }
+
+    /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `near [N, near_floats]` grids and
+    /// `ranges [N, beams]` scans.
+    pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], beams: usize, rows: &[usize]) -> Vec<f32> {
+        let s = &self.settings;
+        let zn = self.near.latent();
+        let latents = if rows.is_empty() { Vec::new() } else { self.near.encode(&gather(near, near_floats, rows)) };
+        let mut out = Vec::with_capacity(rows.len() * self.l2_sensing_dim());
+        for (k, &i) in rows.iter().enumerate() {
+            out.extend_from_slice(&latents[k * zn..(k + 1) * zn]);
+            out.extend(lidar_sectors(&ranges[i * beams..(i + 1) * beams], s.l2_lidar_sectors, s.l2_lidar_range));
+        }
+        out
     }
 
     /// Issues goals and subgoals where `layers` need them (one forward pass per layer over
@@ -486,10 +536,10 @@ impl HrlAgent {
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
         if !out.sub_rows.is_empty() {
-            let latents = self.near.encode(&gather(&obs.near, obs.near_floats, &out.sub_rows));
-            let zn = self.near.latent();
+            let sensing = self.l2_sensing(&obs.near, obs.near_floats, &obs.ranges, obs.beams, &out.sub_rows);
+            let zs = self.l2_sensing_dim();
             for (k, &i) in out.sub_rows.iter().enumerate() {
-                out.l2_obs.extend_from_slice(&latents[k * zn..(k + 1) * zn]);
+                out.l2_obs.extend_from_slice(&sensing[k * zs..(k + 1) * zs]);
                 out.l2_obs.extend_from_slice(&s.l2_extra(f2(layers[i].goal, layers[i].goal_motion)));
             }
             out.l2_action = vec![0.0; out.sub_rows.len() * L2_ACT];

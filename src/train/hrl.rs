@@ -105,8 +105,9 @@ struct L1Step {
 /// One L2 transition of the current goal, for hindsight goals.
 #[derive(Debug, Clone)]
 struct L2Step {
-    latent_before: Vec<f32>,
-    latent_after: Vec<f32>,
+    /// L2's sensing (near latent and lidar sectors) where the subgoal was issued and where it ended.
+    sensing_before: Vec<f32>,
+    sensing_after: Vec<f32>,
     before: Motion,
     after: Motion,
     action: [f32; L2_ACT],
@@ -342,10 +343,12 @@ impl HrlTrainer {
         let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
         let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
         let h = &cfg.run.hrl;
-        let (zf, zn) = (agent.far.latent(), agent.near.latent());
+        let beams = env.obs().beams;
+        anyhow::ensure!(h.l2_lidar_sectors <= beams, "field `hrl.l2_lidar_sectors` ({}) must not exceed the lidar's {beams} beams", h.l2_lidar_sectors);
+        let zf = agent.far.latent();
         let replay = [
             ReplayBuffer::new(h.l1.buffer_size, L1_OBS, 2),
-            ReplayBuffer::new(h.l2.buffer_size, zn + L2_EXTRA, L2_ACT),
+            ReplayBuffer::new(h.l2.buffer_size, agent.l2_sensing_dim() + L2_EXTRA, L2_ACT),
             ReplayBuffer::new(h.l3.buffer_size, zf, L3_ACT),
         ];
         let n = t.envs;
@@ -452,10 +455,12 @@ impl HrlTrainer {
         // Next observations' grids: the final ones for ended episodes.
         let mut next_far = out.obs.far.clone();
         let mut next_near = out.obs.near.clone();
-        let (ff, nf) = (out.obs.far_floats, out.obs.near_floats);
+        let mut next_ranges = out.obs.ranges.clone();
+        let (ff, nf, nb) = (out.obs.far_floats, out.obs.near_floats, out.obs.beams);
         for (k, &i) in out.final_obs.env.iter().enumerate() {
             next_far[i * ff..(i + 1) * ff].copy_from_slice(&out.final_obs.obs.far[k * ff..(k + 1) * ff]);
             next_near[i * nf..(i + 1) * nf].copy_from_slice(&out.final_obs.obs.near[k * nf..(k + 1) * nf]);
+            next_ranges[i * nb..(i + 1) * nb].copy_from_slice(&out.final_obs.obs.ranges[k * nb..(k + 1) * nb]);
         }
 
         // p3's "not reached" samples from random running envs' current observations.
@@ -490,15 +495,15 @@ impl HrlTrainer {
         // 4. L2's transitions where the subgoal ended.
         let t_encode = Instant::now();
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
-        let near_latents = if sub_rows.is_empty() { Vec::new() } else { self.agent.near.encode(&gather(&next_near, nf, &sub_rows)) };
+        let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
         let far_latents = if goal_rows.is_empty() { Vec::new() } else { self.agent.far.encode(&gather(&next_far, ff, &goal_rows)) };
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
-        let zn = self.agent.near.latent();
+        let zs = self.agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {
             let (a, e, p) = (adv[i], self.layers[i], self.pending2[i].clone());
-            let latent = &near_latents[k * zn..(k + 1) * zn];
-            let next = [latent, &s.l2_extra(a.prog2)[..]].concat();
+            let sensing_after = &sensing[k * zs..(k + 1) * zs];
+            let next = [sensing_after, &s.l2_extra(a.prog2)[..]].concat();
             let reward = p.r_env + r_prog(e.prog2_at_subgoal, a.prog2, e.goal.length().max(s.goal_threshold), a.d2, s.prog_bonus);
             let action = if self.hindsight[1] { s.hindsight_subgoal_action(e.sub_motion, e.steps_used, &robot).to_vec() } else { p.action.clone() };
             self.push(Layer::L2, &p.obs, &action, reward, &next, terminated[i] || a.d2);
@@ -514,8 +519,8 @@ impl HrlTrainer {
                 self.hindsight_subgoal(i, e.sub_motion.translation, e.subgoal.velocity, &robot);
             }
             self.history2[i].push(L2Step {
-                latent_before: p.obs[..zn].to_vec(),
-                latent_after: latent.to_vec(),
+                sensing_before: p.obs[..zs].to_vec(),
+                sensing_after: sensing_after.to_vec(),
                 before: p.goal_motion_at_issue,
                 after: e.goal_motion,
                 action: action.try_into().expect("3 floats"),
@@ -635,8 +640,8 @@ impl HrlTrainer {
             let (before, after) = (f2(achieved, step.before), f2(achieved, step.after));
             let d2 = reached(after, s.goal_threshold);
             let reward = step.r_env + r_prog(before, after, achieved.length(), d2, s.prog_bonus);
-            let obs = [&step.latent_before[..], &s.l2_extra(before)[..]].concat();
-            let next = [&step.latent_after[..], &s.l2_extra(after)[..]].concat();
+            let obs = [&step.sensing_before[..], &s.l2_extra(before)[..]].concat();
+            let next = [&step.sensing_after[..], &s.l2_extra(after)[..]].concat();
             self.push(Layer::L2, &obs, &step.action, reward, &next, d2 || step.terminated);
         }
     }
