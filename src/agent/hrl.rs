@@ -497,9 +497,10 @@ impl HrlAgent {
         }
     }
 
-    /// Floats of L2's sensing: the near latent, then the lidar sectors.
+    /// Floats of L2's sensing: the near latent, then the lidar sectors (L2's observation
+    /// without `prog2`, as `new` shapes it).
     pub fn l2_sensing_dim(&self) -> usize {
-        self.near.latent() + self.settings.l2_lidar_sectors
+        self.l2.obs_dim() - L2_EXTRA
     }
 
     /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `near [N, near_floats]` grids and

@@ -47,7 +47,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files, RunFiles};
 use crate::agent::hrl::{
-    EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L2_EXTRA, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
+    EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
 };
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
@@ -346,11 +346,8 @@ impl HrlTrainer {
         let beams = env.obs().beams;
         anyhow::ensure!(h.l2_lidar_sectors <= beams, "field `hrl.l2_lidar_sectors` ({}) must not exceed the lidar's {beams} beams", h.l2_lidar_sectors);
         let zf = agent.far.latent();
-        let replay = [
-            ReplayBuffer::new(h.l1.buffer_size, L1_OBS, 2),
-            ReplayBuffer::new(h.l2.buffer_size, agent.l2_sensing_dim() + L2_EXTRA, L2_ACT),
-            ReplayBuffer::new(h.l3.buffer_size, zf, L3_ACT),
-        ];
+        // Each layer's transitions are shaped as its learner (`HrlAgent::new` says how).
+        let replay = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| ReplayBuffer::new(l.buffer_size, td3.obs_dim(), td3.act_dim()));
         let n = t.envs;
         let mut trainer = Self {
             env,
