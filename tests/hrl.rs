@@ -70,7 +70,37 @@ fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
     let device = burn::tensor::Device::flex();
     let far = GridEncoder::shipped(GridKind::Far, &device).unwrap();
     let near = GridEncoder::shipped(GridKind::Near, &device).unwrap();
-    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7)
+    let lidar = hrlnav::sim::sensor::LidarSpec::from_config(&cfg.sim.lidar).unwrap();
+    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7).with_shield(&lidar)
+}
+
+#[test]
+fn a_shielded_hierarchy_stores_the_velocity_the_robot_was_given() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nshield_margin = 0.03\n", "t").unwrap();
+    let agent = untrained_agent(&cfg);
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 4).unwrap();
+    let mut obs = env.reset(5).unwrap().clone();
+    // Env 1 has walls all around, just at the margin: it may only turn in place.
+    let b = obs.beams;
+    obs.ranges[b..2 * b].fill(0.2 + 0.03);
+    obs.hits[b..2 * b].fill(hrlnav::sim::sensor::HitClass::Wall as u32);
+    let mut layers = vec![EnvLayers::default(); 4];
+    let mut actions = vec![Action::default(); 4];
+    let issued = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    assert_eq!(actions[1].v, 0.0);
+    // The same networks (same seed) without the filter drive env 1 forward.
+    let mut free = cfg.clone();
+    free.run.hrl.shield_margin = None;
+    let mut unfiltered = vec![Action::default(); 4];
+    untrained_agent(&free).act(&mut vec![EnvLayers::default(); 4], &obs, &mut hrlnav::agent::hrl::Deterministic, &mut unfiltered);
+    assert!(unfiltered[1].v > 0.0, "{unfiltered:?}");
+    // L1's stored actions are, denormalised, exactly the commands the envs got.
+    let robot = RobotParams::from_config(&cfg.sim);
+    let mut driven = vec![0.0; 8];
+    hrlnav::agent::flat::action_bounds(&robot).to_env(&issued.l1_action, &mut driven);
+    for (a, d) in actions.iter().zip(driven.chunks_exact(2)) {
+        assert!((a.v - d[0]).abs() < 1e-5 && (a.omega - d[1]).abs() < 1e-5, "{a:?} vs {d:?}");
+    }
 }
 
 #[test]
@@ -231,7 +261,7 @@ const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_siz
 
 #[test]
 fn hrl_configs_name_bad_fields() {
-    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold")] {
+    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }

@@ -32,12 +32,13 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::Policy;
+use super::shield::Shield;
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use crate::rl::ActionBounds;
 use crate::rl::mlp::MlpStack;
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::robot::RobotParams;
-use crate::sim::sensor::Observations;
+use crate::sim::sensor::{LidarSpec, Observations};
 use crate::sim::{Action, StepOutput};
 use crate::vae::GridEncoder;
 
@@ -154,6 +155,11 @@ pub struct HrlSettings {
     /// Those returns are cut to this range, m (the paper's 2 m line of sight for L2).
     #[serde(default = "default_l2_lidar_range")]
     pub l2_lidar_range: f32,
+    /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
+    /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
+    /// from before this field) for none.
+    #[serde(default)]
+    pub shield_margin: Option<f32>,
     pub l1: LayerSettings,
     pub l2: LayerSettings,
     pub l3: LayerSettings,
@@ -230,6 +236,7 @@ impl HrlSettings {
         ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
         ensure(self.l2_lidar_range > 0.0, "field `hrl.l2_lidar_range` must be > 0")?;
+        ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
             ensure(l.updates_per_transition >= 0.0, &format!("field `hrl.{name}.updates_per_transition` must be >= 0"))?;
@@ -471,6 +478,8 @@ pub struct HrlAgent {
     pub l3: Td3,
     pub p3: P3,
     pub robot: RobotParams,
+    /// L1's safety filter when `settings.shield_margin` asks for one ([`Self::with_shield`]).
+    pub shield: Option<Shield>,
     bounds: ActionBounds,
 }
 
@@ -494,7 +503,14 @@ impl HrlAgent {
             far,
             near,
             robot,
+            shield: None,
         }
+    }
+
+    /// This agent with the safety filter its settings ask for, for a scan like `lidar`'s.
+    pub fn with_shield(mut self, lidar: &LidarSpec) -> Self {
+        self.shield = self.settings.shield_margin.map(|m| Shield::new(lidar, &self.robot, m));
+        self
     }
 
     /// Floats of L2's sensing: the near latent, then the lidar sectors (L2's observation
@@ -568,6 +584,14 @@ impl HrlAgent {
             }
         }
         to_actions(&out.l1_action, &self.bounds, actions);
+        if let Some(shield) = &self.shield {
+            let b = obs.beams;
+            for (i, a) in actions.iter_mut().enumerate() {
+                *a = shield.filter(*a, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
+                // L1 learns from the velocity the robot was given.
+                self.bounds.to_normalized(&[a.v, a.omega], &mut out.l1_action[L1_ACT * i..L1_ACT * (i + 1)]);
+            }
+        }
         out
     }
 }

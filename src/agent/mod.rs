@@ -3,6 +3,7 @@
 pub mod flat;
 pub mod hrl;
 pub mod random;
+pub mod shield;
 
 use crate::sim::sensor::Observations;
 use crate::sim::{Action, StepOutput};

@@ -51,4 +51,13 @@ impl ActionBounds {
             *y = lo + (x + 1.0) * 0.5 * (hi - lo);
         }
     }
+
+    /// The inverse of [`Self::to_env`]: `env` `[N, d]` back onto `[-1, 1]` per dimension.
+    pub fn to_normalized(&self, env: &[f32], out: &mut [f32]) {
+        let d = self.low.len();
+        for (k, (y, x)) in env.iter().zip(out.iter_mut()).enumerate() {
+            let (lo, hi) = (self.low[k % d], self.high[k % d]);
+            *x = 2.0 * (y - lo) / (hi - lo) - 1.0;
+        }
+    }
 }

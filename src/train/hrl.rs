@@ -56,7 +56,7 @@ use crate::rl::td3::Td3;
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::sensor::open_backend;
+use crate::sim::sensor::{LidarSpec, open_backend};
 use crate::vae::{GridEncoder, GridKind, TrainedVae};
 
 /// Value of the checkpoint's `format` metadata entry.
@@ -328,7 +328,8 @@ fn build_agent(cfg: &RunConfig, far: &[u8], near: &[u8], device: &Device, seed: 
     let far = encoder(far, GridKind::Far, cfg.sim.grids.far.size)?;
     let near = encoder(near, GridKind::Near, cfg.sim.grids.near.size)?;
     let robot = RobotParams::from_config(&cfg.sim);
-    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed))
+    let lidar = LidarSpec::from_config(&cfg.sim.lidar)?;
+    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed).with_shield(&lidar))
 }
 
 impl HrlTrainer {

@@ -1,0 +1,82 @@
+//! A reactive safety filter beyond the paper: before each control step, the forward velocity
+//! is scaled down until the step's arc keeps the robot's disc `margin` clear of every wall
+//! return of the current scan; the turn rate is kept. The policy still learns where to go;
+//! the filter only refuses to drive into what the lidar sees.
+//!
+//! Why it is exact enough: walls do not move, the lidar sits at the robot's centre and a
+//! disc can always turn in place, so a step that keeps its arc clear of the scan's returns
+//! keeps it clear of the walls up to the gap between neighbouring beams (a few mm at the
+//! distances that matter), which `margin` covers. Returns from the target pole are ignored:
+//! reaching the target means driving up to it.
+
+use glam::Vec2;
+
+use crate::sim::Action;
+use crate::sim::robot::RobotParams;
+use crate::sim::sensor::{HitClass, LidarSpec};
+
+/// Forward-velocity shares tried, largest first; 0 (turn in place) is always safe.
+const SPEED_SHARES: [f32; 8] = [1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0];
+/// Points along a step's arc where the clearance is checked (its chords are then at most
+/// `v_max · dt / ARC_POINTS` long: 2 cm with the default robot, within the margin).
+const ARC_POINTS: usize = 5;
+
+/// The filter for one lidar and robot; see the module docs.
+#[derive(Debug, Clone)]
+pub struct Shield {
+    /// Robot-frame unit direction of every beam.
+    beam_dirs: Vec<Vec2>,
+    radius: f32,
+    margin: f32,
+    dt: f32,
+    /// Returns farther than this cannot be reached within one step, m.
+    horizon: f32,
+}
+
+impl Shield {
+    /// `margin`: clearance kept between the robot's disc and any wall return, m.
+    pub fn new(lidar: &LidarSpec, robot: &RobotParams, margin: f32) -> Self {
+        Self {
+            beam_dirs: lidar.beam_directions(),
+            radius: robot.radius,
+            margin,
+            dt: robot.dt,
+            horizon: robot.v_max.abs().max(robot.v_min.abs()) * robot.dt + robot.radius + margin,
+        }
+    }
+
+    /// `cmd` with its forward velocity scaled down to the largest of [`SPEED_SHARES`] whose
+    /// arc over one step keeps, at every checked point, the clearance to the nearest wall
+    /// return (robot frame, from `ranges`/`hits` of one scan) at least `radius + margin`,
+    /// or at least the current clearance when that is already smaller (so a robot that the
+    /// beam gaps let too close can still move along or away).
+    pub fn filter(&self, cmd: Action, ranges: &[f32], hits: &[u32]) -> Action {
+        let walls: Vec<Vec2> = ranges
+            .iter()
+            .zip(hits)
+            .zip(&self.beam_dirs)
+            .filter(|((r, h), _)| **h == HitClass::Wall as u32 && **r < self.horizon)
+            .map(|((&r, _), &d)| d * r)
+            .collect();
+        if walls.is_empty() || cmd.v == 0.0 {
+            return cmd;
+        }
+        let clearance = |p: Vec2| walls.iter().map(|w| w.distance(p)).fold(f32::INFINITY, f32::min);
+        let needed = (self.radius + self.margin).min(clearance(Vec2::ZERO));
+        let share = SPEED_SHARES
+            .into_iter()
+            .find(|&s| (1..=ARC_POINTS).all(|j| clearance(arc_point(s * cmd.v, cmd.omega, self.dt * j as f32 / ARC_POINTS as f32)) >= needed))
+            .unwrap_or(0.0);
+        Action { v: share * cmd.v, omega: cmd.omega }
+    }
+}
+
+/// Where the unicycle model puts the robot (robot frame at the start) after `t` seconds at
+/// constant `(v, ω)`.
+fn arc_point(v: f32, omega: f32, t: f32) -> Vec2 {
+    let turn = omega * t;
+    if turn.abs() < 1e-4 {
+        return Vec2::new(v * t, 0.5 * v * t * turn);
+    }
+    Vec2::new(v / omega * turn.sin(), v / omega * (1.0 - turn.cos()))
+}

@@ -1,0 +1,96 @@
+//! The safety filter's contract: it only ever slows the robot, by as little as its speed
+//! shares allow, ignores the target pole, and no command it lets through ends in a wall.
+
+use hrlnav::agent::shield::Shield;
+use hrlnav::config::{Config, WorldKind};
+use hrlnav::sim::robot::RobotParams;
+use hrlnav::sim::sensor::{HitClass, LidarSpec};
+use hrlnav::sim::{Action, VecEnv};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+const MARGIN: f32 = 0.03;
+
+fn shield(cfg: &Config) -> (Shield, LidarSpec) {
+    let lidar = LidarSpec::from_config(&cfg.lidar).unwrap();
+    (Shield::new(&lidar, &RobotParams::from_config(cfg), MARGIN), lidar)
+}
+
+/// A scan of a straight wall `distance` m ahead (robot frame `x = distance`), its returns
+/// labelled `class`; nothing elsewhere.
+fn wall_ahead(lidar: &LidarSpec, distance: f32, class: HitClass) -> (Vec<f32>, Vec<u32>) {
+    (0..lidar.beams)
+        .map(|k| {
+            let c = lidar.beam_angle(k).cos();
+            if c > 0.05 && distance / c < lidar.range_max { (distance / c, class as u32) } else { (lidar.range_max, HitClass::None as u32) }
+        })
+        .unzip()
+}
+
+#[test]
+fn commands_with_nothing_in_reach_pass_unchanged() {
+    let cfg = Config::default();
+    let (shield, lidar) = shield(&cfg);
+    let (ranges, hits) = wall_ahead(&lidar, 2.0, HitClass::Wall);
+    let cmd = Action { v: 0.5, omega: -0.7 };
+    assert_eq!(shield.filter(cmd, &ranges, &hits), cmd);
+}
+
+#[test]
+fn a_wall_ahead_slows_the_robot_to_the_largest_share_that_keeps_the_margin() {
+    let cfg = Config::default();
+    let (shield, lidar) = shield(&cfg);
+    // 0.5 m/s for 0.2 s drives 0.1 m; a wall 0.305 m ahead leaves 0.075 m before the disc
+    // (0.2 m) is within the margin, so share 0.7 (0.07 m) is the largest that fits.
+    let (ranges, hits) = wall_ahead(&lidar, 0.305, HitClass::Wall);
+    let out = shield.filter(Action { v: 0.5, omega: 0.0 }, &ranges, &hits);
+    assert!((out.v - 0.35).abs() < 1e-5 && out.omega == 0.0, "{out:?}");
+    // Touching the margin already: only turning in place is left, at the asked rate.
+    let (ranges, hits) = wall_ahead(&lidar, 0.2 + MARGIN, HitClass::Wall);
+    assert_eq!(shield.filter(Action { v: 0.5, omega: 1.0 }, &ranges, &hits), Action { v: 0.0, omega: 1.0 });
+}
+
+#[test]
+fn returns_from_the_target_pole_do_not_stop_the_robot() {
+    let cfg = Config::default();
+    let (shield, lidar) = shield(&cfg);
+    let (ranges, hits) = wall_ahead(&lidar, 0.25, HitClass::Target);
+    let cmd = Action { v: 0.5, omega: 0.0 };
+    assert_eq!(shield.filter(cmd, &ranges, &hits), cmd);
+}
+
+/// Drives `n` mazes envs for `steps` steps with random commands, through `shield` when
+/// given; returns (collisions, targets reached).
+fn random_drive(cfg: &Config, shield: Option<&Shield>, n: usize, steps: usize) -> (usize, usize) {
+    let mut env = VecEnv::cpu(cfg, WorldKind::Mazes, n).unwrap();
+    env.reset(7).unwrap();
+    let mut rng = Pcg64Mcg::seed_from_u64(3);
+    let mut actions = vec![Action::default(); n];
+    let (mut collisions, mut reached) = (0, 0);
+    for _ in 0..steps {
+        let obs = env.obs();
+        let b = obs.beams;
+        for (i, a) in actions.iter_mut().enumerate() {
+            // Mostly ahead, so that walls are met often.
+            let cmd = Action { v: rng.random_range(0.2..=0.5), omega: rng.random_range(-1.5..=1.5) * rng.random_range(0.0f32..=1.0).powi(3) };
+            *a = match shield {
+                Some(s) => s.filter(cmd, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]),
+                None => cmd,
+            };
+        }
+        let out = env.step(&actions).unwrap();
+        collisions += out.info.iter().flatten().filter(|i| i.collision).count();
+        reached += out.info.iter().flatten().filter(|i| i.success).count();
+    }
+    (collisions, reached)
+}
+
+#[test]
+fn random_driving_through_the_shield_never_ends_in_a_wall() {
+    let cfg = Config::default();
+    let (shield, _) = shield(&cfg);
+    let (unshielded, _) = random_drive(&cfg, None, 16, 400);
+    assert!(unshielded > 50, "the same drive without the shield must meet walls often ({unshielded} collisions)");
+    let (collisions, _) = random_drive(&cfg, Some(&shield), 16, 400);
+    assert_eq!(collisions, 0);
+}
