@@ -24,7 +24,7 @@ fn run_configs_resolve_round_trip_and_name_bad_fields() {
     assert_eq!(again.run, cfg.run);
     assert_eq!(again.to_toml().unwrap(), cfg.to_toml().unwrap());
 
-    for (text, field) in [("[train]\nenvz = 3\n", "envz"), ("[world]\nkind = \"caves\"\n", "world.kind"), ("[td3]\ngamma = 2.0\n", "td3.gamma"), ("[schedule]\nwindow = 0\n", "schedule.window")] {
+    for (text, field) in [("[train]\nenvz = 3\n", "envz"), ("[world]\nkind = \"caves\"\n", "world.kind"), ("[td3]\ngamma = 2.0\n", "td3.gamma"), ("[schedule]\nwindow = 0\n", "schedule.window"), ("[flat]\nshield_margin = -0.01\n", "flat.shield_margin")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }

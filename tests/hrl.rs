@@ -70,8 +70,8 @@ fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
     let device = burn::tensor::Device::flex();
     let far = GridEncoder::shipped(GridKind::Far, &device).unwrap();
     let near = GridEncoder::shipped(GridKind::Near, &device).unwrap();
-    let lidar = hrlnav::sim::sensor::LidarSpec::from_config(&cfg.sim.lidar).unwrap();
-    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7).with_shield(&lidar)
+    let shield = hrlnav::agent::shield::Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin).unwrap();
+    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7).with_shield(shield)
 }
 
 #[test]

@@ -16,6 +16,7 @@ use crate::sim::sensor::Observations;
 use crate::vae::GridEncoder;
 
 use super::Policy;
+use super::shield::Shield;
 
 /// Floats of the observation besides the latent.
 pub const OBS_EXTRA: usize = 4;
@@ -56,13 +57,15 @@ pub struct FlatPolicy {
     pub agent: Td3,
     robot: RobotParams,
     bounds: ActionBounds,
+    /// The safety filter its run asks for (`flat.shield_margin`).
+    shield: Option<Shield>,
     obs: Vec<f32>,
     normalized: Vec<f32>,
 }
 
 impl FlatPolicy {
-    pub fn new(encoder: GridEncoder, agent: Td3, robot: RobotParams) -> Self {
-        Self { bounds: action_bounds(&robot), encoder, agent, robot, obs: Vec::new(), normalized: Vec::new() }
+    pub fn new(encoder: GridEncoder, agent: Td3, robot: RobotParams, shield: Option<Shield>) -> Self {
+        Self { bounds: action_bounds(&robot), encoder, agent, robot, shield, obs: Vec::new(), normalized: Vec::new() }
     }
 }
 
@@ -77,5 +80,8 @@ impl Policy for FlatPolicy {
         self.normalized.resize(obs.n * ACT_DIM, 0.0);
         self.agent.act(&self.obs, &mut self.normalized);
         to_actions(&self.normalized, &self.bounds, actions);
+        if let Some(shield) = &self.shield {
+            shield.filter_all(obs, &self.bounds, actions, &mut self.normalized);
+        }
     }
 }

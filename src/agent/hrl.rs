@@ -19,6 +19,10 @@
 //! return per sector of the scan, cut to `l2_lidar_range`: the near latent alone draws walls
 //! too vaguely (occupied IoU 0.28) for subgoals 0.3 m away from a 0.2 m robot.
 //!
+//! Beyond the paper too, L1's velocity commands may pass the safety filter
+//! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
+//! then learns from the command the robot was given.
+//!
 //! `d3 = p3(far latent)`, a classifier trained on the env's ground truth, says "target
 //! reached"; the simulator's own termination ends training episodes, and evaluation reports
 //! how well `p3` would have stopped them.
@@ -38,7 +42,7 @@ use crate::rl::ActionBounds;
 use crate::rl::mlp::MlpStack;
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::robot::RobotParams;
-use crate::sim::sensor::{LidarSpec, Observations};
+use crate::sim::sensor::Observations;
 use crate::sim::{Action, StepOutput};
 use crate::vae::GridEncoder;
 
@@ -478,7 +482,7 @@ pub struct HrlAgent {
     pub l3: Td3,
     pub p3: P3,
     pub robot: RobotParams,
-    /// L1's safety filter when `settings.shield_margin` asks for one ([`Self::with_shield`]).
+    /// L1's safety filter, when `settings.shield_margin` asks for one ([`Self::with_shield`]).
     pub shield: Option<Shield>,
     bounds: ActionBounds,
 }
@@ -507,9 +511,9 @@ impl HrlAgent {
         }
     }
 
-    /// This agent with the safety filter its settings ask for, for a scan like `lidar`'s.
-    pub fn with_shield(mut self, lidar: &LidarSpec) -> Self {
-        self.shield = self.settings.shield_margin.map(|m| Shield::new(lidar, &self.robot, m));
+    /// This agent with the safety filter its settings ask for ([`Shield::for_sim`]).
+    pub fn with_shield(mut self, shield: Option<Shield>) -> Self {
+        self.shield = shield;
         self
     }
 
@@ -585,12 +589,7 @@ impl HrlAgent {
         }
         to_actions(&out.l1_action, &self.bounds, actions);
         if let Some(shield) = &self.shield {
-            let b = obs.beams;
-            for (i, a) in actions.iter_mut().enumerate() {
-                *a = shield.filter(*a, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
-                // L1 learns from the velocity the robot was given.
-                self.bounds.to_normalized(&[a.v, a.omega], &mut out.l1_action[L1_ACT * i..L1_ACT * (i + 1)]);
-            }
+            shield.filter_all(obs, &self.bounds, actions, &mut out.l1_action);
         }
         out
     }

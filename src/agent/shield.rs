@@ -9,11 +9,15 @@
 //! distances that matter), which `margin` covers. Returns from the target pole are ignored:
 //! reaching the target means driving up to it.
 
+use anyhow::Result;
 use glam::Vec2;
 
+use crate::config::Config;
+
+use crate::rl::ActionBounds;
 use crate::sim::Action;
 use crate::sim::robot::RobotParams;
-use crate::sim::sensor::{HitClass, LidarSpec};
+use crate::sim::sensor::{HitClass, LidarSpec, Observations};
 
 /// Forward-velocity shares tried, largest first; 0 (turn in place) is always safe.
 const SPEED_SHARES: [f32; 8] = [1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0];
@@ -45,6 +49,13 @@ impl Shield {
         }
     }
 
+    /// The filter an agent's `shield_margin` asks for, for `sim`'s lidar and robot; `None`
+    /// without a margin.
+    pub fn for_sim(sim: &Config, margin: Option<f32>) -> Result<Option<Self>> {
+        let Some(m) = margin else { return Ok(None) };
+        Ok(Some(Self::new(&LidarSpec::from_config(&sim.lidar)?, &RobotParams::from_config(sim), m)))
+    }
+
     /// `cmd` with its forward velocity scaled down to the largest of [`SPEED_SHARES`] whose
     /// arc over one step keeps, at every checked point, the clearance to the nearest wall
     /// return (robot frame, from `ranges`/`hits` of one scan) at least `radius + margin`,
@@ -68,6 +79,17 @@ impl Shield {
             .find(|&s| (1..=ARC_POINTS).all(|j| clearance(arc_point(s * cmd.v, cmd.omega, self.dt * j as f32 / ARC_POINTS as f32)) >= needed))
             .unwrap_or(0.0);
         Action { v: share * cmd.v, omega: cmd.omega }
+    }
+
+    /// [`Self::filter`] over every env of `obs`, writing the filtered commands back into
+    /// the learner's `normalized` actions `[N, 2]` (in `bounds`): a learner learns from the
+    /// velocity the robot was given.
+    pub fn filter_all(&self, obs: &Observations, bounds: &ActionBounds, actions: &mut [Action], normalized: &mut [f32]) {
+        let b = obs.beams;
+        for (i, (a, x)) in actions.iter_mut().zip(normalized.chunks_exact_mut(2)).enumerate() {
+            *a = self.filter(*a, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
+            bounds.to_normalized(&[a.v, a.omega], x);
+        }
     }
 }
 

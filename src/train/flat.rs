@@ -18,6 +18,7 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state, write_run_files, RunFiles};
+use crate::agent::shield::Shield;
 use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
@@ -61,6 +62,8 @@ pub struct FlatTrainer {
     pub agent: Td3,
     replay: ReplayBuffer,
     bounds: ActionBounds,
+    /// The safety filter `flat.shield_margin` asks for.
+    shield: Option<Shield>,
     /// Warm-up actions and exploration noise.
     rng: Pcg64Mcg,
     pub steps: u64,
@@ -99,6 +102,7 @@ impl FlatTrainer {
         let mut trainer = Self {
             replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
             bounds: action_bounds(env.robot()),
+            shield: Shield::for_sim(&cfg.sim, cfg.run.flat.shield_margin)?,
             rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
             steps: 0,
             episodes: 0,
@@ -147,6 +151,9 @@ impl FlatTrainer {
         }
         let mut actions = vec![Action::default(); n];
         to_actions(&normalized, &self.bounds, &mut actions);
+        if let Some(shield) = &self.shield {
+            shield.filter_all(self.env.obs(), &self.bounds, &mut actions, &mut normalized);
+        }
         let robot = self.env.robot().clone();
         let act_reward = self.cfg.run.flat.act_reward;
         let t_sim = Instant::now();
@@ -268,7 +275,8 @@ pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy
     let mut agent = Td3::new(cfg.run.td3.clone(), encoder.latent() + OBS_EXTRA, ACT_DIM, device, 0);
     load_nets(&reader, "", &mut agent).with_context(|| format!("cannot load {}", dir.join("policy.bpk").display()))?;
     let robot = crate::sim::robot::RobotParams::from_config(&cfg.sim);
-    Ok((cfg, FlatPolicy::new(encoder, agent, robot)))
+    let shield = Shield::for_sim(&cfg.sim, cfg.run.flat.shield_margin)?;
+    Ok((cfg, FlatPolicy::new(encoder, agent, robot, shield)))
 }
 
 impl RunTrainer for FlatTrainer {

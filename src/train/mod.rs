@@ -91,6 +91,10 @@ pub struct FlatSettings {
     /// `r_act` per step at full forward speed: `r_act = act_reward · v / v_max`, the paper's
     /// "small reward correlating with the magnitude of the action, to emphasise doing anything".
     pub act_reward: f32,
+    /// Beyond the paper: the commands pass [`crate::agent::shield::Shield`], which keeps the
+    /// robot this far (m) from every wall return; leave out (the paper's design) for none.
+    #[serde(default)]
+    pub shield_margin: Option<f32>,
 }
 
 /// `[schedule]`: the paper's curriculum. Targets start close (a bound on the geodesic
@@ -143,6 +147,7 @@ impl RunConfig {
         anyhow::ensure!(s.window > 0, "field `schedule.window` must be >= 1");
         anyhow::ensure!(s.increment > 0.0, "field `schedule.increment` must be > 0");
         anyhow::ensure!((0.0..=1.0).contains(&s.success_threshold), "field `schedule.success_threshold` must be in [0, 1]");
+        anyhow::ensure!(self.run.flat.shield_margin.is_none_or(|m| m >= 0.0), "field `flat.shield_margin` must be >= 0");
         Ok(())
     }
 
