@@ -257,7 +257,7 @@ fn evaluation_follows_the_hierarchy_through_episodes_with_markers_and_p3_figures
     assert!(stop <= summary.success, "p3 cannot stop more episodes in success than succeeded");
 }
 
-const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\nshield_margin = 0.03\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn hrl_configs_name_bad_fields() {
