@@ -399,7 +399,11 @@ fn run(cli: Cli) -> Result<()> {
                             Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, false)?)
                         }
                     };
-                    cells.push(crate::report::Cell { agent: name.into(), world: world.name().into(), run, summary });
+                    let beyond_paper = match (&run, &summary) {
+                        (Some(dir), Some(_)) => crate::report::beyond_paper(&crate::train::RunConfig::load(&dir.join("config.toml"))?.run),
+                        _ => String::new(),
+                    };
+                    cells.push(crate::report::Cell { agent: name.into(), world: world.name().into(), run, beyond_paper, summary });
                 }
             }
             crate::fsutil::write_atomic(&out, crate::report::table_md(&cells).as_bytes())?;

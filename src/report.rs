@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use crate::eval::Summary;
+use crate::train::{AgentKind, RunSections};
 
 /// Table 1 of the paper: `(agent, world, success, SPL)`.
 pub const PAPER: [(&str, &str, f64, f64); 6] = [
@@ -23,7 +24,28 @@ pub struct Cell {
     pub agent: String,
     pub world: String,
     pub run: Option<PathBuf>,
+    /// What the run adds to the paper's design ([`beyond_paper`]); empty for none.
+    pub beyond_paper: String,
     pub summary: Option<Summary>,
+}
+
+/// What the run sections `run` add to the paper's design of their agent, in words; empty
+/// for nothing.
+pub fn beyond_paper(run: &RunSections) -> String {
+    let mut parts = Vec::new();
+    let shield = match run.agent {
+        AgentKind::Flat => run.flat.shield_margin,
+        AgentKind::Hrl => {
+            if run.hrl.l2_lidar_sectors > 0 {
+                parts.push(format!("L2 sees {} lidar sectors", run.hrl.l2_lidar_sectors));
+            }
+            run.hrl.shield_margin
+        }
+    };
+    if let Some(m) = shield {
+        parts.push(format!("safety filter ({:.0} cm)", m * 100.0));
+    }
+    parts.join("; ")
 }
 
 fn paper(agent: &str, world: &str) -> (f64, f64) {
@@ -40,7 +62,7 @@ pub fn table_md(cells: &[Cell]) -> String {
     let trials = cells.iter().filter_map(|c| c.summary.as_ref()).map(|s| (s.trials, s.seed)).next();
     let mut s = String::from("# Table 1: ours beside the paper's\n\n");
     if let Some((n, seed)) = trials {
-        s += &format!("Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Regenerate with `cargo run --release -- report`.\n\n", seed + n as u64 - 1);
+        s += &format!("Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `cargo run --release -- report`.\n\n", seed + n as u64 - 1);
     }
     s += "| env | metric | random walker (ours / paper) | flat (ours / paper) | hierarchical (ours / paper) |\n| --- | --- | --- | --- | --- |\n";
     for world in ["rooms", "mazes"] {
@@ -61,16 +83,17 @@ pub fn table_md(cells: &[Cell]) -> String {
             s.push('\n');
         }
     }
-    s += "\n## Details\n\n| env | agent | run | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    s += "\n## Details\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     let extra = |sum: &Summary, k: &str| sum.extra.get(k).map_or("".into(), |v| if v.is_finite() { format!("{v:.3}") } else { "n/a".into() });
     for c in cells {
         let run = c.run.as_ref().map_or("—".into(), |r| format!("`{}`", r.display()));
         match &c.summary {
             Some(o) => {
                 s += &format!(
-                    "| {} | {} | {run} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} | {} |\n",
+                    "| {} | {} | {run} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} | {} |\n",
                     c.world,
                     label(&c.agent),
+                    c.beyond_paper,
                     o.success,
                     o.spl,
                     o.collision,
@@ -81,7 +104,7 @@ pub fn table_md(cells: &[Cell]) -> String {
                     extra(o, "success_p3_stop")
                 )
             }
-            None => s += &format!("| {} | {} | {run} | not trained | | | | | | | |\n", c.world, label(&c.agent)),
+            None => s += &format!("| {} | {} | {run} | | not trained | | | | | | | |\n", c.world, label(&c.agent)),
         }
     }
     s

@@ -14,9 +14,9 @@ fn summary(agent: &str, world: &str, successes: usize, trials: usize) -> Summary
 #[test]
 fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
     let cells = vec![
-        Cell { agent: "random".into(), world: "rooms".into(), run: None, summary: Some(summary("random", "rooms", 1, 10)) },
-        Cell { agent: "hrl".into(), world: "rooms".into(), run: Some("results/hrl/rooms".into()), summary: Some(summary("hrl", "rooms", 5, 10)) },
-        Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), summary: None },
+        Cell { agent: "random".into(), world: "rooms".into(), run: None, beyond_paper: String::new(), summary: Some(summary("random", "rooms", 1, 10)) },
+        Cell { agent: "hrl".into(), world: "rooms".into(), run: Some("results/hrl/rooms".into()), beyond_paper: "safety filter (3 cm)".into(), summary: Some(summary("hrl", "rooms", 5, 10)) },
+        Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), beyond_paper: String::new(), summary: None },
     ];
     let md = table_md(&cells);
     let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
@@ -29,5 +29,16 @@ fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
     assert!(row("| rooms | SPL |").contains("**0.250** / 0.782 (short)"));
     assert!(row("| mazes | success |").contains("not trained / 0.342"));
     assert!(md.contains("Every cell: 10 trials, evaluation seeds 1000000…1000009"), "the trials are stated: {md}");
+    assert!(row("| rooms | hierarchical |").contains("| safety filter (3 cm) | 0.500 |"), "{md}");
     assert_eq!(PAPER.len(), 6);
+}
+
+#[test]
+fn beyond_the_paper_names_what_a_run_config_adds() {
+    let design = |text: &str| hrlnav::report::beyond_paper(&hrlnav::train::RunConfig::from_toml_str(text, "t").unwrap().run);
+    assert_eq!(design("agent = \"hrl\"\n"), "");
+    assert_eq!(design("agent = \"flat\"\n[flat]\nshield_margin = 0.03\n"), "safety filter (3 cm)");
+    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nshield_margin = 0.03\n"), "L2 sees 16 lidar sectors; safety filter (3 cm)");
+    // The hierarchy's settings do not describe a flat run.
+    assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
 }
