@@ -8,6 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
+use crate::agent::shield::{Shield, Shielded};
 use crate::train::flat::FlatTrainer;
 use crate::train::hrl::HrlTrainer;
 use crate::train::{AgentKind as TrainedAgent, RunTrainer};
@@ -106,6 +107,10 @@ enum Command {
         /// Also draw the first trial's trajectory into this PNG.
         #[arg(long)]
         png: Option<PathBuf>,
+        /// Deploy the trained agent behind the safety filter (src/agent/shield.rs) with this
+        /// margin, m, when its run trained without one.
+        #[arg(long)]
+        shield_margin: Option<f32>,
         #[arg(long)]
         json: bool,
     },
@@ -129,6 +134,10 @@ enum Command {
         /// Draw the far and near grids of the last step beside the map.
         #[arg(long)]
         grids: bool,
+        /// Deploy the trained agent behind the safety filter (src/agent/shield.rs) with this
+        /// margin, m, when its run trained without one.
+        #[arg(long)]
+        shield_margin: Option<f32>,
     },
     /// Trains an agent on parallel envs; the run folder gets the resolved config, the
     /// encoder, checkpoints, `metrics.csv` and `curves.png`.
@@ -226,6 +235,10 @@ enum Command {
         seed: Option<u64>,
         #[arg(long, default_value = "results/table.md")]
         out: PathBuf,
+        /// Deploy every trained agent whose run has no safety filter behind one with this
+        /// margin, m (the random walker stays as it is).
+        #[arg(long)]
+        shield_margin: Option<f32>,
     },
     /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
     Td3 {
@@ -287,11 +300,12 @@ fn setup(common: &Common) -> Result<Setup> {
 /// The simulator setup and, for a trained agent, its policy: the random walker runs on
 /// `common`'s config (`None`: the caller seeds one per run), a trained agent on its run's
 /// config (whose world family `--env` may change).
-fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>) -> Result<(Setup, Option<Box<dyn Policy>>)> {
+fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, shield_margin: Option<f32>) -> Result<(Setup, Option<Box<dyn Policy>>)> {
     let device = burn::tensor::Device::flex();
     let (cfg, policy): (_, Box<dyn Policy>) = match agent {
         AgentKind::Random => {
             anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker needs none");
+            anyhow::ensure!(shield_margin.is_none(), "--shield-margin is for trained agents");
             return Ok((setup(common)?, None));
         }
         AgentKind::Flat => {
@@ -304,6 +318,11 @@ fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>)
             let (cfg, policy) = crate::train::hrl::load_policy(run, &device)?;
             (cfg, Box::new(policy))
         }
+    };
+    anyhow::ensure!(shield_margin.is_none_or(|m| m >= 0.0), "--shield-margin must be >= 0");
+    let policy = match shield_margin.filter(|_| cfg.run.shield_margin().is_none()) {
+        Some(m) => Box::new(Shielded::new(policy, Shield::for_sim(&cfg.sim, Some(m))?.expect("a margin gives a filter"))),
+        None => policy,
     };
     let mut sim = cfg.sim;
     if let Some(b) = common.backend {
@@ -323,8 +342,8 @@ fn policy_or_walker(trained: Option<Box<dyn Policy>>, env: &VecEnv, seed: u64) -
 /// Evaluates `agent` over `trials` (defaults from the config), drawing the first trial into
 /// `png`; `quiet` hides the progress bar.
 #[allow(clippy::too_many_arguments)]
-fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, trials: Option<u32>, seed: Option<u64>, envs: Option<u32>, png: Option<&std::path::Path>, quiet: bool) -> Result<Summary> {
-    let (s, trained) = agent_setup(common, agent, run)?;
+fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, trials: Option<u32>, seed: Option<u64>, envs: Option<u32>, png: Option<&std::path::Path>, shield_margin: Option<f32>, quiet: bool) -> Result<Summary> {
+    let (s, trained) = agent_setup(common, agent, run, shield_margin)?;
     let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
     anyhow::ensure!(trials > 0, "--trials must be at least 1");
     let seed = seed.unwrap_or(s.cfg.eval.seed);
@@ -375,15 +394,15 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", report.table());
             }
         }
-        Command::Eval { common, agent, run, trials, seed, envs, png, json } => {
-            let summary = evaluate(&common, agent, run.as_deref(), trials, seed, envs, png.as_deref(), json)?;
+        Command::Eval { common, agent, run, trials, seed, envs, png, shield_margin, json } => {
+            let summary = evaluate(&common, agent, run.as_deref(), trials, seed, envs, png.as_deref(), shield_margin, json)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!("{}", summary.table());
             }
         }
-        Command::Report { results, trials, seed, out } => {
+        Command::Report { results, trials, seed, out, shield_margin } => {
             let mut cells = Vec::new();
             for world in [WorldKind::Rooms, WorldKind::Mazes] {
                 let common = Common { config: None, env: Some(world), backend: None };
@@ -396,22 +415,23 @@ fn run(cli: Cli) -> Result<()> {
                         }
                         _ => {
                             eprintln!("report: evaluating {name} in {}", world.name());
-                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, false)?)
+                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, shield_margin.filter(|_| agent != AgentKind::Random), false)?)
                         }
                     };
                     let beyond_paper = match (&run, &summary) {
-                        (Some(dir), Some(_)) => crate::report::beyond_paper(&crate::train::RunConfig::load(&dir.join("config.toml"))?.run),
+                        (Some(dir), Some(_)) => crate::report::beyond_paper(&crate::train::RunConfig::load(&dir.join("config.toml"))?.run, shield_margin),
                         _ => String::new(),
                     };
                     cells.push(crate::report::Cell { agent: name.into(), world: world.name().into(), run, beyond_paper, summary });
                 }
             }
-            crate::fsutil::write_atomic(&out, crate::report::table_md(&cells).as_bytes())?;
+            let command = format!("cargo run --release -- report{}", shield_margin.map_or(String::new(), |m| format!(" --shield-margin {m}")));
+            crate::fsutil::write_atomic(&out, crate::report::table_md(&cells, &command).as_bytes())?;
             crate::fsutil::write_atomic(&out.with_extension("json"), serde_json::to_string_pretty(&cells)?.as_bytes())?;
-            println!("{}\n{}: written, with the evaluations in {}", crate::report::table_md(&cells), out.display(), out.with_extension("json").display());
+            println!("{}\n{}: written, with the evaluations in {}", crate::report::table_md(&cells, &command), out.display(), out.with_extension("json").display());
         }
-        Command::Render { common, agent, run, seed, episodes, out, grids } => {
-            let (s, trained) = agent_setup(&common, agent, run.as_deref())?;
+        Command::Render { common, agent, run, seed, episodes, out, grids, shield_margin } => {
+            let (s, trained) = agent_setup(&common, agent, run.as_deref(), shield_margin)?;
             let mut env = make_env(&s, 1, GridReadback::Host)?;
             let mut trained = trained;
             for k in 0..episodes.max(1) {

@@ -29,21 +29,17 @@ pub struct Cell {
     pub summary: Option<Summary>,
 }
 
-/// What the run sections `run` add to the paper's design of their agent, in words; empty
-/// for nothing.
-pub fn beyond_paper(run: &RunSections) -> String {
+/// What the run sections `run` add to the paper's design of their agent, in words, with
+/// the safety filter it is `deployed` behind when it trained without one; empty for nothing.
+pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     let mut parts = Vec::new();
-    let shield = match run.agent {
-        AgentKind::Flat => run.flat.shield_margin,
-        AgentKind::Hrl => {
-            if run.hrl.l2_lidar_sectors > 0 {
-                parts.push(format!("L2 sees {} lidar sectors", run.hrl.l2_lidar_sectors));
-            }
-            run.hrl.shield_margin
-        }
-    };
-    if let Some(m) = shield {
-        parts.push(format!("safety filter ({:.0} cm)", m * 100.0));
+    if run.agent == AgentKind::Hrl && run.hrl.l2_lidar_sectors > 0 {
+        parts.push(format!("L2 sees {} lidar sectors", run.hrl.l2_lidar_sectors));
+    }
+    match (run.shield_margin(), deployed) {
+        (Some(m), _) => parts.push(format!("safety filter ({:.0} cm)", m * 100.0)),
+        (None, Some(m)) => parts.push(format!("safety filter at evaluation only ({:.0} cm)", m * 100.0)),
+        (None, None) => {}
     }
     parts.join("; ")
 }
@@ -53,7 +49,7 @@ fn paper(agent: &str, world: &str) -> (f64, f64) {
 }
 
 /// The Markdown table: per agent and world, ours beside the paper's, success and SPL.
-pub fn table_md(cells: &[Cell]) -> String {
+pub fn table_md(cells: &[Cell], command: &str) -> String {
     let label = |a: &str| match a {
         "random" => "random walker",
         "flat" => "flat",
@@ -62,7 +58,7 @@ pub fn table_md(cells: &[Cell]) -> String {
     let trials = cells.iter().filter_map(|c| c.summary.as_ref()).map(|s| (s.trials, s.seed)).next();
     let mut s = String::from("# Table 1: ours beside the paper's\n\n");
     if let Some((n, seed)) = trials {
-        s += &format!("Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `cargo run --release -- report`.\n\n", seed + n as u64 - 1);
+        s += &format!("Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `{command}`.\n\n", seed + n as u64 - 1);
     }
     s += "| env | metric | random walker (ours / paper) | flat (ours / paper) | hierarchical (ours / paper) |\n| --- | --- | --- | --- | --- |\n";
     for world in ["rooms", "mazes"] {

@@ -18,7 +18,7 @@ fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
         Cell { agent: "hrl".into(), world: "rooms".into(), run: Some("results/hrl/rooms".into()), beyond_paper: "safety filter (3 cm)".into(), summary: Some(summary("hrl", "rooms", 5, 10)) },
         Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), beyond_paper: String::new(), summary: None },
     ];
-    let md = table_md(&cells);
+    let md = table_md(&cells, "cargo run --release -- report");
     let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
     let rooms_success = row("| rooms | success |");
     // Random walker 0.1 beats the paper's 0.016 (no mark); the hierarchy's 0.5 is short of 0.969.
@@ -35,10 +35,14 @@ fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
 
 #[test]
 fn beyond_the_paper_names_what_a_run_config_adds() {
-    let design = |text: &str| hrlnav::report::beyond_paper(&hrlnav::train::RunConfig::from_toml_str(text, "t").unwrap().run);
+    let design = |text: &str| hrlnav::report::beyond_paper(&hrlnav::train::RunConfig::from_toml_str(text, "t").unwrap().run, None);
     assert_eq!(design("agent = \"hrl\"\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nshield_margin = 0.03\n"), "safety filter (3 cm)");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nshield_margin = 0.03\n"), "L2 sees 16 lidar sectors; safety filter (3 cm)");
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
+    // Deployed behind a filter it did not train with; one it trained with stays its own.
+    let deployed = |text: &str| hrlnav::report::beyond_paper(&hrlnav::train::RunConfig::from_toml_str(text, "t").unwrap().run, Some(0.05));
+    assert_eq!(deployed("agent = \"flat\"\n"), "safety filter at evaluation only (5 cm)");
+    assert_eq!(deployed("agent = \"hrl\"\n[hrl]\nshield_margin = 0.03\n"), "safety filter (3 cm)");
 }

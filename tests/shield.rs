@@ -94,3 +94,22 @@ fn random_driving_through_the_shield_never_ends_in_a_wall() {
     let (collisions, _) = random_drive(&cfg, Some(&shield), 16, 400);
     assert_eq!(collisions, 0);
 }
+
+#[test]
+fn a_policy_deployed_behind_the_shield_keeps_everything_but_its_collisions() {
+    use hrlnav::agent::random::RandomWalker;
+    use hrlnav::agent::shield::Shielded;
+    use hrlnav::eval::{Summary, run_trials};
+    let cfg = Config::default();
+    let trials = |policy: &mut dyn hrlnav::agent::Policy| {
+        let mut env = VecEnv::cpu(&cfg, WorldKind::Rooms, 8).unwrap();
+        let episodes = run_trials(&mut env, policy, 40, 11, || {}).unwrap().episodes;
+        Summary::new(policy.name(), "rooms", 11, &episodes)
+    };
+    let robot = RobotParams::from_config(&cfg);
+    let bare = trials(&mut RandomWalker::new(&robot, 5));
+    let mut deployed = Shielded::new(Box::new(RandomWalker::new(&robot, 5)), shield(&cfg).0);
+    let shielded = trials(&mut deployed);
+    assert!(bare.collision > 0.5, "the random walker alone mostly ends in walls: {bare:?}");
+    assert_eq!((shielded.agent.as_str(), shielded.collision), ("random", 0.0), "{shielded:?}");
+}

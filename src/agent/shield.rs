@@ -12,10 +12,12 @@
 use anyhow::Result;
 use glam::Vec2;
 
+use super::Policy;
+use super::hrl::Marker;
 use crate::config::Config;
 
 use crate::rl::ActionBounds;
-use crate::sim::Action;
+use crate::sim::{Action, StepOutput};
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::{HitClass, LidarSpec, Observations};
 
@@ -85,10 +87,17 @@ impl Shield {
     /// the learner's `normalized` actions `[N, 2]` (in `bounds`): a learner learns from the
     /// velocity the robot was given.
     pub fn filter_all(&self, obs: &Observations, bounds: &ActionBounds, actions: &mut [Action], normalized: &mut [f32]) {
-        let b = obs.beams;
-        for (i, (a, x)) in actions.iter_mut().zip(normalized.chunks_exact_mut(2)).enumerate() {
-            *a = self.filter(*a, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
+        self.filter_rows(obs, actions);
+        for (a, x) in actions.iter().zip(normalized.chunks_exact_mut(2)) {
             bounds.to_normalized(&[a.v, a.omega], x);
+        }
+    }
+
+    /// [`Self::filter`] over every env of `obs`.
+    pub fn filter_rows(&self, obs: &Observations, actions: &mut [Action]) {
+        let b = obs.beams;
+        for (i, a) in actions.iter_mut().enumerate() {
+            *a = self.filter(*a, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
         }
     }
 }
@@ -101,4 +110,43 @@ fn arc_point(v: f32, omega: f32, t: f32) -> Vec2 {
         return Vec2::new(v * t, 0.5 * v * t * turn);
     }
     Vec2::new(v / omega * turn.sin(), v / omega * (1.0 - turn.cos()))
+}
+
+/// A trained policy deployed behind the filter (`hrlnav eval|render|report --shield-margin`):
+/// how a policy trained without it does with it. Everything but the commands is the inner
+/// policy's.
+pub struct Shielded {
+    inner: Box<dyn Policy>,
+    shield: Shield,
+}
+
+impl Shielded {
+    pub fn new(inner: Box<dyn Policy>, shield: Shield) -> Self {
+        Self { inner, shield }
+    }
+}
+
+impl Policy for Shielded {
+    fn name(&self) -> &str {
+        self.inner.name()
+    }
+    fn begin(&mut self, n: usize) {
+        self.inner.begin(n)
+    }
+    fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
+        self.inner.act(obs, actions);
+        self.shield.filter_rows(obs, actions);
+    }
+    fn observe(&mut self, out: &StepOutput) {
+        self.inner.observe(out)
+    }
+    fn stopped_on_success(&self, env: usize) -> Option<bool> {
+        self.inner.stopped_on_success(env)
+    }
+    fn markers(&self, env: usize) -> Vec<Marker> {
+        self.inner.markers(env)
+    }
+    fn figures(&self) -> Vec<(&'static str, f64)> {
+        self.inner.figures()
+    }
 }

@@ -68,6 +68,16 @@ pub struct RunSections {
     pub schedule: CurriculumSchedule,
 }
 
+impl RunSections {
+    /// The safety filter margin the run's agent trains and acts with, if any.
+    pub fn shield_margin(&self) -> Option<f32> {
+        match self.agent {
+            AgentKind::Flat => self.flat.shield_margin,
+            AgentKind::Hrl => self.hrl.shield_margin,
+        }
+    }
+}
+
 /// `[train]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
