@@ -15,7 +15,6 @@ use glam::Vec2;
 use super::Policy;
 use super::hrl::Marker;
 use crate::config::Config;
-
 use crate::rl::ActionBounds;
 use crate::sim::{Action, StepOutput};
 use crate::sim::robot::RobotParams;
