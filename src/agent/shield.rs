@@ -63,6 +63,9 @@ impl Shield {
     /// or at least the current clearance when that is already smaller (so a robot that the
     /// beam gaps let too close can still move along or away).
     pub fn filter(&self, cmd: Action, ranges: &[f32], hits: &[u32]) -> Action {
+        if cmd.v == 0.0 {
+            return cmd;
+        }
         let walls: Vec<Vec2> = ranges
             .iter()
             .zip(hits)
@@ -70,7 +73,7 @@ impl Shield {
             .filter(|((r, h), _)| **h == HitClass::Wall as u32 && **r < self.horizon)
             .map(|((&r, _), &d)| d * r)
             .collect();
-        if walls.is_empty() || cmd.v == 0.0 {
+        if walls.is_empty() {
             return cmd;
         }
         let clearance = |p: Vec2| walls.iter().map(|w| w.distance(p)).fold(f32::INFINITY, f32::min);
@@ -92,7 +95,9 @@ impl Shield {
         }
     }
 
-    /// [`Self::filter`] over every env of `obs`.
+    /// [`Self::filter`] over every env of `obs`. The scans must be on the host
+    /// ([`GridReadback::Host`](crate::sim::sensor::gpu::GridReadback::Host), as every trainer
+    /// and evaluation opens the sensor): with `Device`, `obs` keeps old scans.
     pub fn filter_rows(&self, obs: &Observations, actions: &mut [Action]) {
         let b = obs.beams;
         for (i, a) in actions.iter_mut().enumerate() {
