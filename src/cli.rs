@@ -107,6 +107,10 @@ enum Command {
         /// Also draw the first trial's trajectory into this PNG.
         #[arg(long)]
         png: Option<PathBuf>,
+        /// Also write one CSV row per trial here (outcome, steps, path, geodesic shortest
+        /// path, SPL term).
+        #[arg(long)]
+        trials_csv: Option<PathBuf>,
         /// Deploy the trained agent behind the safety filter (src/agent/shield.rs) with this
         /// margin, m, when its run trained without one.
         #[arg(long)]
@@ -342,7 +346,7 @@ fn policy_or_walker(trained: Option<Box<dyn Policy>>, env: &VecEnv, seed: u64) -
 /// Evaluates `agent` over `trials` (defaults from the config), drawing the first trial into
 /// `png`; `quiet` hides the progress bar.
 #[allow(clippy::too_many_arguments)]
-fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, trials: Option<u32>, seed: Option<u64>, envs: Option<u32>, png: Option<&std::path::Path>, shield_margin: Option<f32>, quiet: bool) -> Result<Summary> {
+fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, trials: Option<u32>, seed: Option<u64>, envs: Option<u32>, png: Option<&std::path::Path>, trials_csv: Option<&std::path::Path>, shield_margin: Option<f32>, quiet: bool) -> Result<Summary> {
     let (s, trained) = agent_setup(common, agent, run, shield_margin)?;
     let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
     anyhow::ensure!(trials > 0, "--trials must be at least 1");
@@ -354,6 +358,9 @@ fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, tr
     bar.finish_and_clear();
     if let Some(path) = png {
         save_recorded(&env, &result.first, false, path)?;
+    }
+    if let Some(path) = trials_csv {
+        crate::fsutil::write_atomic(path, crate::eval::trials_csv(&result).as_bytes())?;
     }
     Ok(Summary::new(policy.name(), s.kind.name(), seed, &result.episodes).with_policy(policy.as_ref(), &result))
 }
@@ -394,8 +401,8 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", report.table());
             }
         }
-        Command::Eval { common, agent, run, trials, seed, envs, png, shield_margin, json } => {
-            let summary = evaluate(&common, agent, run.as_deref(), trials, seed, envs, png.as_deref(), shield_margin, json)?;
+        Command::Eval { common, agent, run, trials, seed, envs, png, trials_csv, shield_margin, json } => {
+            let summary = evaluate(&common, agent, run.as_deref(), trials, seed, envs, png.as_deref(), trials_csv.as_deref(), shield_margin, json)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
@@ -415,7 +422,7 @@ fn run(cli: Cli) -> Result<()> {
                         }
                         _ => {
                             eprintln!("report: evaluating {name} in {}", world.name());
-                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, shield_margin.filter(|_| agent != AgentKind::Random), false)?)
+                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, None, shield_margin.filter(|_| agent != AgentKind::Random), false)?)
                         }
                     };
                     let beyond_paper = match (&run, &summary) {

@@ -89,6 +89,28 @@ impl Summary {
     }
 }
 
+/// One row per trial (`eval --trials-csv`): its outcome, the path driven against the
+/// geodesic shortest path, SPL's term, and whether the policy's stop signal (if it has one)
+/// would have ended it in success.
+pub fn trials_csv(trials: &Trials) -> String {
+    let mut out = String::from("trial,success,collision,timeout,steps,path_length,shortest_path,spl,stop_success\n");
+    let opt = |x: Option<String>| x.unwrap_or_default();
+    for (k, (e, stop)) in trials.episodes.iter().zip(&trials.stops).enumerate() {
+        out += &format!(
+            "{k},{},{},{},{},{:.3},{},{:.4},{}\n",
+            e.success as u8,
+            e.collision as u8,
+            e.timeout as u8,
+            e.steps,
+            e.path_length,
+            opt(e.shortest_path.map(|l| format!("{l:.3}"))),
+            spl_term(e.success, e.shortest_path, e.path_length),
+            opt(stop.map(|s| (s as u8).to_string())),
+        );
+    }
+    out
+}
+
 /// The first trial's world, trajectory and final grids, for a picture.
 #[derive(Debug, Clone)]
 pub struct RecordedEpisode {

@@ -40,12 +40,24 @@ fn bench_prints_rates_and_the_time_split() {
 #[test]
 fn eval_prints_the_metrics_and_draws_the_first_trial() {
     let png = scratch("eval").join("first.png");
-    let v = json(&hrlnav(&["eval", "--env", "rooms", "--agent", "random", "--trials", "30", "--seed", "4", "--json", "--png", png.to_str().unwrap()]));
+    let csv = scratch("eval").join("trials.csv");
+    let v = json(&hrlnav(&["eval", "--env", "rooms", "--agent", "random", "--trials", "30", "--seed", "4", "--json", "--png", png.to_str().unwrap(), "--trials-csv", csv.to_str().unwrap()]));
     assert_eq!((v["agent"].as_str(), v["env"].as_str(), v["trials"].as_u64()), (Some("random"), Some("rooms"), Some(30)));
     let (s, c, t) = (v["success"].as_f64().unwrap(), v["collision"].as_f64().unwrap(), v["timeout"].as_f64().unwrap());
     assert!((s + c + t - 1.0).abs() < 1e-9, "every trial ends one way: {v}");
     assert!(v["spl"].as_f64().unwrap() <= s);
     assert!(is_png(&png));
+    // One CSV row per trial, adding up to the summary; every trial knows its geodesic.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}: {header:?}"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 30);
+    let mean = |name: &str| rows.iter().map(|r| r[col(name)].parse::<f64>().unwrap()).sum::<f64>() / 30.0;
+    assert!((mean("success") - s).abs() < 1e-9 && (mean("collision") - c).abs() < 1e-9);
+    assert!((mean("spl") - v["spl"].as_f64().unwrap()).abs() < 1e-3, "{text}");
+    assert!(mean("shortest_path") > 0.5, "{text}");
     // The same seed gives the same numbers.
     let again = json(&hrlnav(&["eval", "--env", "rooms", "--trials", "30", "--seed", "4", "--json"]));
     assert_eq!(v["spl"], again["spl"]);

@@ -98,10 +98,11 @@ fn reaching_the_target_pays_the_reach_reward() {
         for i in 0..n {
             if let Some(info) = out.info[i] {
                 ended += 1;
+                let l = info.shortest_path.expect("every finished episode gets a geodesic");
+                assert!(l > 0.0, "start and target are apart, l {l}");
                 if info.success {
                     assert_eq!(out.reward[i], cfg.reward.reach);
                     assert!(out.terminated[i]);
-                    let l = info.shortest_path.expect("successes get a geodesic");
                     assert!(l <= info.path_length + 0.2, "l {l} vs path {}", info.path_length);
                     reached += 1;
                 }

@@ -31,8 +31,9 @@ pub struct EpisodeInfo {
     pub return_env: f32,
     /// Path driven, m.
     pub path_length: f32,
-    /// Geodesic shortest path from start to the reach radius (SPL's `l_i`), m; computed
-    /// for successful episodes only, the one case SPL needs it.
+    /// Geodesic shortest path from start to the reach radius (SPL's `l_i`), m, for every
+    /// finished episode (failures too, so evaluations can tell far targets from near ones);
+    /// `None` when no collision-free path exists.
     pub shortest_path: Option<f32>,
 }
 
@@ -298,9 +299,7 @@ impl VecEnv {
                 .filter(|(_, _, _, _, info, _, _)| info.is_some())
                 .for_each(|(world, rng, state, ep, info, vel, odom)| {
                     let info = info.as_mut().expect("filtered");
-                    if info.success {
-                        info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
-                    }
+                    info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
                     *world = World::generate(params, rng);
                     *state = RobotState::at(world.start);
                     *ep = EpisodeState::default();
