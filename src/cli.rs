@@ -226,7 +226,8 @@ enum Command {
     },
     /// The paper's Table 1 beside ours: the random walker, the flat agent and the hierarchy
     /// in rooms and mazes, success and SPL, every cell evaluated on the same trials; writes
-    /// Markdown (`--out`) and the evaluations as JSON beside it.
+    /// Markdown (`--out`), the evaluations as JSON beside it, and one CSV row per trial in
+    /// `trials/<agent>-<env>.csv` beside that.
     Report {
         /// Folder holding the run folders `flat/<world>/` and `hrl/<world>/`.
         #[arg(long, default_value = "results")]
@@ -422,7 +423,8 @@ fn run(cli: Cli) -> Result<()> {
                         }
                         _ => {
                             eprintln!("report: evaluating {name} in {}", world.name());
-                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, None, shield_margin.filter(|_| agent != AgentKind::Random), false)?)
+                            let csv = out.with_file_name("trials").join(format!("{name}-{}.csv", world.name()));
+                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, Some(&csv), shield_margin.filter(|_| agent != AgentKind::Random), false)?)
                         }
                     };
                     let beyond_paper = match (&run, &summary) {

@@ -33,6 +33,42 @@ fn mean(xs: impl ExactSizeIterator<Item = f64>) -> f64 {
     if n == 0 { 0.0 } else { xs.sum::<f64>() / n as f64 }
 }
 
+/// Lower edges of the bands of [`Summary::by_distance`], m; the last band has no upper edge.
+pub const DISTANCE_BANDS: [f32; 5] = [0.0, 5.0, 10.0, 15.0, 20.0];
+
+/// Trials whose geodesic start–target distance lies in `[from_m, to_m)`.
+#[derive(Debug, Clone, Serialize)]
+pub struct DistanceBand {
+    pub from_m: f32,
+    /// `None` for the last, open band.
+    pub to_m: Option<f32>,
+    pub trials: usize,
+    pub success: f64,
+    pub spl: f64,
+}
+
+impl DistanceBand {
+    /// `"5-10 m"`, or `"20+ m"` for the open band.
+    pub fn label(&self) -> String {
+        match self.to_m {
+            Some(t) => format!("{}-{} m", self.from_m, t),
+            None => format!("{}+ m", self.from_m),
+        }
+    }
+}
+
+fn by_distance(episodes: &[EpisodeInfo]) -> Vec<DistanceBand> {
+    DISTANCE_BANDS
+        .iter()
+        .enumerate()
+        .map(|(k, &from_m)| {
+            let to_m = DISTANCE_BANDS.get(k + 1).copied();
+            let band: Vec<EpisodeInfo> = episodes.iter().filter(|e| e.shortest_path.is_some_and(|l| l >= from_m && to_m.is_none_or(|t| l < t))).copied().collect();
+            DistanceBand { from_m, to_m, trials: band.len(), success: mean(band.iter().map(|e| e.success as u8 as f64)), spl: spl(&band) }
+        })
+        .collect()
+}
+
 /// One row of the results table.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -47,6 +83,9 @@ pub struct Summary {
     pub mean_path_length: f64,
     pub mean_steps: f64,
     pub seed: u64,
+    /// Success and SPL per band of geodesic start–target distance ([`DISTANCE_BANDS`]):
+    /// where an agent fails, near targets or far ones.
+    pub by_distance: Vec<DistanceBand>,
     /// The policy's own figures ([`Policy::figures`]) and, for a policy with a stop signal,
     /// `success_p3_stop`: the share of trials that its stop signal would have ended in success.
     #[serde(flatten)]
@@ -67,6 +106,7 @@ impl Summary {
             mean_path_length: mean(episodes.iter().map(|e| e.path_length as f64)),
             mean_steps: mean(episodes.iter().map(|e| e.steps as f64)),
             seed,
+            by_distance: by_distance(episodes),
             extra: BTreeMap::new(),
         }
     }
@@ -82,10 +122,14 @@ impl Summary {
 
     /// A readable table.
     pub fn table(&self) -> String {
-        format!(
-            "agent {:<8} env {:<6} trials {}\n  success    {:.3}\n  SPL        {:.3}\n  collision  {:.3}\n  timeout    {:.3}\n  path [m]   {:.2}\n  steps      {:.1}",
+        let mut s = format!(
+            "agent {:<8} env {:<6} trials {}\n  success    {:.3}\n  SPL        {:.3}\n  collision  {:.3}\n  timeout    {:.3}\n  path [m]   {:.2}\n  steps      {:.1}\n  by geodesic distance:",
             self.agent, self.env, self.trials, self.success, self.spl, self.collision, self.timeout, self.mean_path_length, self.mean_steps
-        )
+        );
+        for b in self.by_distance.iter().filter(|b| b.trials > 0) {
+            s += &format!("\n    {:<8} trials {:>4}  success {:.3}  SPL {:.3}", b.label(), b.trials, b.success, b.spl);
+        }
+        s
     }
 }
 

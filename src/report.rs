@@ -103,5 +103,21 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             None => s += &format!("| {} | {} | {run} | | not trained | | | | | | | |\n", c.world, label(&c.agent)),
         }
     }
+    let bands = cells.iter().filter_map(|c| c.summary.as_ref()).map(|o| &o.by_distance).next();
+    if let Some(bands) = bands {
+        s += "\n## Success by geodesic start–target distance\n\nSuccess rate (trials) per band; one row per trial is in `trials/<agent>-<env>.csv` beside this file.\n\n| env | agent |";
+        for b in bands {
+            s += &format!(" {} |", b.label());
+        }
+        s += &format!("\n| --- | --- |{}\n", " --- |".repeat(bands.len()));
+        for c in cells {
+            let Some(o) = &c.summary else { continue };
+            s += &format!("| {} | {} |", c.world, label(&c.agent));
+            for b in &o.by_distance {
+                s += &if b.trials == 0 { " — |".to_string() } else { format!(" {:.3} ({}) |", b.success, b.trials) };
+            }
+            s.push('\n');
+        }
+    }
     s
 }

@@ -30,6 +30,9 @@ fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
     assert!(row("| mazes | success |").contains("not trained / 0.342"));
     assert!(md.contains("Every cell: 10 trials, evaluation seeds 1000000…1000009"), "the trials are stated: {md}");
     assert!(row("| rooms | hierarchical |").contains("| safety filter (3 cm) | 0.500 |"), "{md}");
+    // Every summary's trials lie 1 m from the target: all in the first band.
+    assert!(md.contains("| env | agent | 0-5 m | 5-10 m | 10-15 m | 15-20 m | 20+ m |\n"), "{md}");
+    assert!(md.contains("| rooms | hierarchical | 0.500 (10) | — | — | — | — |\n"), "{md}");
     assert_eq!(PAPER.len(), 6);
 }
 
