@@ -33,8 +33,10 @@ pub struct Cell {
 /// the safety filter it is `deployed` behind when it trained without one; empty for nothing.
 pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     let mut parts = Vec::new();
-    if run.agent == AgentKind::Hrl && run.hrl.l2_lidar_sectors > 0 {
-        parts.push(format!("L2 sees {} lidar sectors", run.hrl.l2_lidar_sectors));
+    match run.agent {
+        AgentKind::Hrl if run.hrl.l2_lidar_sectors > 0 => parts.push(format!("L2 sees {} lidar sectors", run.hrl.l2_lidar_sectors)),
+        AgentKind::Flat if run.flat.lidar_sectors > 0 => parts.push(format!("sees {} lidar sectors", run.flat.lidar_sectors)),
+        _ => {}
     }
     match (run.shield_margin(), deployed) {
         (Some(m), _) => parts.push(format!("safety filter ({:.0} cm)", m * 100.0)),

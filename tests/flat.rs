@@ -8,9 +8,14 @@ mod common;
 use std::path::Path;
 
 use common::{hrlnav, kill_and_resume, scratch};
+use hrlnav::agent::flat::{FlatObserver, OBS_EXTRA};
+use hrlnav::agent::lidar_sectors;
+use hrlnav::sim::VecEnv;
+use hrlnav::sim::robot::RobotParams;
 use hrlnav::train::{Curriculum, RunConfig};
+use hrlnav::config::WorldKind;
 
-const TINY: &str = "[world]\nkind = \"rooms\"\n[td3]\nhidden = [32, 32]\nlearning_starts = 200\nbatch_size = 64\nbuffer_size = 5000\n[train]\nenvs = 4\nsteps = 6000\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "[world]\nkind = \"rooms\"\n[flat]\nlidar_sectors = 4\n[td3]\nhidden = [32, 32]\nlearning_starts = 200\nbatch_size = 64\nbuffer_size = 5000\n[train]\nenvs = 4\nsteps = 6000\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn run_configs_resolve_round_trip_and_name_bad_fields() {
@@ -24,13 +29,15 @@ fn run_configs_resolve_round_trip_and_name_bad_fields() {
     assert_eq!(again.run, cfg.run);
     assert_eq!(again.to_toml().unwrap(), cfg.to_toml().unwrap());
 
-    for (text, field) in [("[train]\nenvz = 3\n", "envz"), ("[world]\nkind = \"caves\"\n", "world.kind"), ("[td3]\ngamma = 2.0\n", "td3.gamma"), ("[schedule]\nwindow = 0\n", "schedule.window"), ("[flat]\nshield_margin = -0.01\n", "flat.shield_margin")] {
+    for (text, field) in [("[train]\nenvz = 3\n", "envz"), ("[world]\nkind = \"caves\"\n", "world.kind"), ("[td3]\ngamma = 2.0\n", "td3.gamma"), ("[schedule]\nwindow = 0\n", "schedule.window"), ("[flat]\nshield_margin = -0.01\n", "flat.shield_margin"), ("[flat]\nlidar_range = 0.0\n", "flat.lidar_range")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }
-    for name in ["rooms-flat", "mazes-flat"] {
+    for name in ["rooms-flat", "mazes-flat", "rooms-flat-lidar", "mazes-flat-lidar"] {
         let cfg = RunConfig::load(Path::new(&format!("configs/{name}.toml"))).unwrap();
         assert_eq!(cfg.sim.world.kind.name(), &name[..5]);
+        let beyond = name.ends_with("lidar");
+        assert_eq!((cfg.run.flat.lidar_sectors > 0, cfg.run.flat.shield_margin.is_some()), (beyond, beyond), "{name}");
     }
 }
 
@@ -81,4 +88,30 @@ fn regression_a_metrics_row_without_episodes_survives_the_checkpoint_json() {
     assert!(back.success_rate.is_nan() && back.critic_loss.is_nan());
     assert_eq!((back.step, back.max_geodesic), (400, Some(2.0)));
     assert!(row.csv().starts_with("400,0,,,,,,,"), "{}", row.csv());
+}
+
+#[test]
+fn the_observation_is_latent_velocities_then_lidar_sectors() {
+    let cfg = RunConfig::from_toml_str("[world]\nkind = \"mazes\"\n", "t").unwrap();
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Mazes, 3).unwrap();
+    env.reset(5).unwrap();
+    let actions = vec![hrlnav::sim::Action { v: 0.3, omega: 0.5 }; 3];
+    let obs = env.step(&actions).unwrap().obs.clone();
+    let robot = RobotParams::from_config(&cfg.sim);
+    let latents: Vec<f32> = (0..3 * 2).map(|k| k as f32).collect();
+    let (paper, sectors) = (FlatObserver { robot: robot.clone(), lidar_sectors: 0, lidar_range: 2.0 }, FlatObserver { robot, lidar_sectors: 8, lidar_range: 2.0 });
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    paper.observe(&latents, &obs, &mut a);
+    sectors.observe(&latents, &obs, &mut b);
+    let (da, db) = (paper.dim(2), sectors.dim(2));
+    assert_eq!((da, db, a.len(), b.len()), (2 + OBS_EXTRA, 2 + OBS_EXTRA + 8, 3 * da, 3 * db));
+    for i in 0..3 {
+        // The paper's observation is a prefix: the sectors only add to it.
+        assert_eq!(&b[i * db..i * db + da], &a[i * da..(i + 1) * da]);
+        assert_eq!(&b[i * db..i * db + 2], &latents[2 * i..2 * i + 2]);
+        assert_eq!(b[i * db + 4], obs.velocity[2 * i] / 0.5, "executed v / v_max");
+        assert_eq!(b[i * db + da..(i + 1) * db], lidar_sectors(&obs.ranges[i * obs.beams..(i + 1) * obs.beams], 8, 2.0)[..]);
+    }
+    // Mazes put a wall within 2 m of every robot: some sector sees it.
+    assert!((0..3).all(|i| b[i * db + da..(i + 1) * db].iter().any(|&x| x < 1.0)));
 }

@@ -7,7 +7,8 @@
 mod common;
 
 use glam::Vec2;
-use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, lidar_sectors, r_act, r_prog, reached};
+use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
+use hrlnav::agent::lidar_sectors;
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::sim::{Action, VecEnv};

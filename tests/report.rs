@@ -44,6 +44,7 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nshield_margin = 0.03\n"), "L2 sees 16 lidar sectors; safety filter (3 cm)");
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
+    assert_eq!(design("agent = \"flat\"\n[flat]\nlidar_sectors = 16\nshield_margin = 0.03\n"), "sees 16 lidar sectors; safety filter (3 cm)");
     // Deployed behind a filter it did not train with; one it trained with stays its own.
     let deployed = |text: &str| hrlnav::report::beyond_paper(&hrlnav::train::RunConfig::from_toml_str(text, "t").unwrap().run, Some(0.05));
     assert_eq!(deployed("agent = \"flat\"\n"), "safety filter at evaluation only (5 cm)");

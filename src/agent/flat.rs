@@ -1,12 +1,14 @@
 //! The paper's flat agent (the baseline of Table 1): one TD3 actor over the far grid's frozen
 //! VAE latent, the current velocity and the last action, acting `(v, ω)` at 5 Hz.
 //!
-//! Observation of env `i`, `[OBS_EXTRA + z]` floats:
-//! `[μ_far (z) | v_measured / v_max | ω_measured / ω_max | v_cmd / v_max | ω_cmd / ω_max]`.
+//! Observation of env `i`, `[z + OBS_EXTRA + K]` floats:
+//! `[μ_far (z) | v_measured / v_max | ω_measured / ω_max | v_cmd / v_max | ω_cmd / ω_max | sectors (K)]`.
 //! The current velocity is measured by odometry (the pose change over the last step), the
 //! last action is the command the robot executed; they differ when the robot hits a wall or
 //! accelerations are limited. Both are zero after a reset, so the observation needs no
-//! state beyond the simulator's.
+//! state beyond the simulator's. Beyond the paper, `K = flat.lidar_sectors` (0 in the
+//! paper's design) lidar sectors ([`lidar_sectors`]) follow: the far latent draws walls too
+//! vaguely (occupied IoU 0.25) to steer a 0.2 m robot by.
 
 use crate::rl::ActionBounds;
 use crate::rl::td3::Td3;
@@ -15,7 +17,7 @@ use crate::sim::robot::RobotParams;
 use crate::sim::sensor::Observations;
 use crate::vae::GridEncoder;
 
-use super::Policy;
+use super::{Policy, lidar_sectors};
 use super::shield::Shield;
 
 /// Floats of the observation besides the latent.
@@ -28,17 +30,39 @@ pub fn action_bounds(robot: &RobotParams) -> ActionBounds {
     ActionBounds::new(vec![robot.v_min, -robot.omega_max], vec![robot.v_max, robot.omega_max])
 }
 
-/// Writes the observations of `obs`'s rows, given their far latents `[N, z]`, into `out`.
-pub fn observe(latents: &[f32], obs: &Observations, robot: &RobotParams, out: &mut Vec<f32>) {
-    let z = latents.len() / obs.n.max(1);
-    out.clear();
-    for i in 0..obs.n {
-        out.extend_from_slice(&latents[i * z..(i + 1) * z]);
-        let odo = &obs.odometry[3 * i..3 * i + 3];
-        out.push(odo[0] / robot.dt / robot.v_max);
-        out.push(odo[2] / robot.dt / robot.omega_max);
-        out.push(obs.velocity[2 * i] / robot.v_max);
-        out.push(obs.velocity[2 * i + 1] / robot.omega_max);
+/// Builds the flat agent's observations (module docs) from far latents and the simulator's
+/// observations.
+#[derive(Debug, Clone)]
+pub struct FlatObserver {
+    pub robot: RobotParams,
+    /// `K`: lidar sectors after the velocities; 0 for the paper's design.
+    pub lidar_sectors: usize,
+    /// The sectors' returns are cut to this range, m.
+    pub lidar_range: f32,
+}
+
+impl FlatObserver {
+    /// Floats per observation over a `z`-float latent.
+    pub fn dim(&self, z: usize) -> usize {
+        z + OBS_EXTRA + self.lidar_sectors
+    }
+
+    /// Writes the observations of `obs`'s rows, given their far latents `[N, z]`, into `out`
+    /// (`[N, dim(z)]`).
+    pub fn observe(&self, latents: &[f32], obs: &Observations, out: &mut Vec<f32>) {
+        let (robot, z) = (&self.robot, latents.len() / obs.n.max(1));
+        out.clear();
+        for i in 0..obs.n {
+            out.extend_from_slice(&latents[i * z..(i + 1) * z]);
+            let odo = &obs.odometry[3 * i..3 * i + 3];
+            out.push(odo[0] / robot.dt / robot.v_max);
+            out.push(odo[2] / robot.dt / robot.omega_max);
+            out.push(obs.velocity[2 * i] / robot.v_max);
+            out.push(obs.velocity[2 * i + 1] / robot.omega_max);
+            if self.lidar_sectors > 0 {
+                out.extend(lidar_sectors(&obs.ranges[i * obs.beams..(i + 1) * obs.beams], self.lidar_sectors, self.lidar_range));
+            }
+        }
     }
 }
 
@@ -55,7 +79,7 @@ pub fn to_actions(normalized: &[f32], bounds: &ActionBounds, actions: &mut [Acti
 pub struct FlatPolicy {
     pub encoder: GridEncoder,
     pub agent: Td3,
-    robot: RobotParams,
+    observer: FlatObserver,
     bounds: ActionBounds,
     /// The safety filter its run asks for (`flat.shield_margin`).
     shield: Option<Shield>,
@@ -64,8 +88,8 @@ pub struct FlatPolicy {
 }
 
 impl FlatPolicy {
-    pub fn new(encoder: GridEncoder, agent: Td3, robot: RobotParams, shield: Option<Shield>) -> Self {
-        Self { bounds: action_bounds(&robot), encoder, agent, robot, shield, obs: Vec::new(), normalized: Vec::new() }
+    pub fn new(encoder: GridEncoder, agent: Td3, observer: FlatObserver, shield: Option<Shield>) -> Self {
+        Self { bounds: action_bounds(&observer.robot), encoder, agent, observer, shield, obs: Vec::new(), normalized: Vec::new() }
     }
 }
 
@@ -76,7 +100,7 @@ impl Policy for FlatPolicy {
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
         let latents = self.encoder.encode(&obs.far);
-        observe(&latents, obs, &self.robot, &mut self.obs);
+        self.observer.observe(&latents, obs, &mut self.obs);
         self.normalized.resize(obs.n * ACT_DIM, 0.0);
         self.agent.act(&self.obs, &mut self.normalized);
         to_actions(&self.normalized, &self.bounds, actions);

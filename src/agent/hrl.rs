@@ -35,7 +35,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::Policy;
+use super::{Policy, lidar_sectors};
 use super::shield::Shield;
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use crate::rl::ActionBounds;
@@ -157,7 +157,7 @@ pub struct HrlSettings {
     #[serde(default)]
     pub l2_lidar_sectors: usize,
     /// Those returns are cut to this range, m (the paper's 2 m line of sight for L2).
-    #[serde(default = "default_l2_lidar_range")]
+    #[serde(default = "default_lidar_range")]
     pub l2_lidar_range: f32,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
@@ -170,7 +170,8 @@ pub struct HrlSettings {
     pub p3: P3Settings,
 }
 
-fn default_l2_lidar_range() -> f32 {
+/// The paper's 2 m line of sight for L2, also the flat agent's default.
+pub fn default_lidar_range() -> f32 {
     2.0
 }
 
@@ -291,21 +292,6 @@ impl HrlSettings {
     pub fn l2_extra(&self, prog2: Vec2) -> [f32; L2_EXTRA] {
         [prog2.x / self.goal_range, prog2.y / self.goal_range]
     }
-}
-
-/// The lidar as L2 sees it beside the near grid: the nearest return in each of `sectors`
-/// equal sectors of one scan (`ranges [B]`, in beam order), cut to `range` and divided by it,
-/// `[sectors]` in `[0, 1]`.
-pub fn lidar_sectors(ranges: &[f32], sectors: usize, range: f32) -> Vec<f32> {
-    let mut nearest = vec![range; sectors];
-    if sectors == 0 {
-        return nearest;
-    }
-    for (b, &r) in ranges.iter().enumerate() {
-        let k = b * sectors / ranges.len();
-        nearest[k] = nearest[k].min(r);
-    }
-    nearest.iter().map(|r| r / range).collect()
 }
 
 /// One env's layer state: its goal and subgoal, the motion since each was issued, the

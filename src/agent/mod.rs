@@ -32,3 +32,18 @@ pub trait Policy {
         Vec::new()
     }
 }
+
+/// Beyond the paper, the lidar as L2 (beside the near grid) and the flat agent (beside the
+/// far grid) may see it: the nearest return in each of `sectors` equal sectors of one scan
+/// (`ranges [B]`, in beam order), cut to `range` and divided by it, `[sectors]` in `[0, 1]`.
+pub fn lidar_sectors(ranges: &[f32], sectors: usize, range: f32) -> Vec<f32> {
+    let mut nearest = vec![range; sectors];
+    if sectors == 0 {
+        return nearest;
+    }
+    for (b, &r) in ranges.iter().enumerate() {
+        let k = b * sectors / ranges.len();
+        nearest[k] = nearest[k].min(r);
+    }
+    nearest.iter().map(|r| r / range).collect()
+}

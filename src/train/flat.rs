@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state, write_run_files, RunFiles};
 use crate::agent::shield::Shield;
-use crate::agent::flat::{ACT_DIM, FlatPolicy, OBS_EXTRA, action_bounds, observe, to_actions};
+use crate::agent::flat::{ACT_DIM, FlatObserver, FlatPolicy, action_bounds, to_actions};
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
@@ -62,6 +62,7 @@ pub struct FlatTrainer {
     pub agent: Td3,
     replay: ReplayBuffer,
     bounds: ActionBounds,
+    observer: FlatObserver,
     /// The safety filter `flat.shield_margin` asks for.
     shield: Option<Shield>,
     /// Warm-up actions and exploration noise.
@@ -76,7 +77,7 @@ pub struct FlatTrainer {
     wall_before: f64,
     started: Instant,
     resumes: u64,
-    /// Current observations `[N, OBS_EXTRA + z]` and returns so far per env.
+    /// Current observations `[N, observer.dim(z)]` and returns so far per env.
     obs: Vec<f32>,
     returns: Vec<f32>,
 }
@@ -94,14 +95,16 @@ impl FlatTrainer {
         anyhow::ensure!(trained.config.size == cfg.sim.grids.far.size as usize, "the encoder reads {0}×{0} grids, the simulator makes {1}×{1}", trained.config.size, cfg.sim.grids.far.size);
         let encoder = GridEncoder::new(trained, device);
         let t = &cfg.run.train;
-        let obs_dim = encoder.latent() + OBS_EXTRA;
-        let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));
         let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
         let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        let observer = observer(&cfg)?;
+        let obs_dim = observer.dim(encoder.latent());
+        let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));
         let curriculum = Curriculum::new(&cfg.run.schedule);
         let mut trainer = Self {
             replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
             bounds: action_bounds(env.robot()),
+            observer,
             shield: Shield::for_sim(&cfg.sim, cfg.run.flat.shield_margin)?,
             rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
             steps: 0,
@@ -129,10 +132,9 @@ impl FlatTrainer {
     fn reset_envs(&mut self) -> Result<()> {
         let seed = self.cfg.run.train.seed.wrapping_add(self.resumes * RESUME_STRIDE);
         self.env.set_curriculum(self.curriculum.bound());
-        let robot = self.env.robot().clone();
         let obs = self.env.reset(seed)?;
         let latents = self.encoder.encode(&obs.far);
-        observe(&latents, obs, &robot, &mut self.obs);
+        self.observer.observe(&latents, obs, &mut self.obs);
         self.returns.fill(0.0);
         Ok(())
     }
@@ -154,14 +156,14 @@ impl FlatTrainer {
         if let Some(shield) = &self.shield {
             shield.filter_all(self.env.obs(), &self.bounds, &mut actions, &mut normalized);
         }
-        let robot = self.env.robot().clone();
+        let v_max = self.env.robot().v_max;
         let act_reward = self.cfg.run.flat.act_reward;
         let t_sim = Instant::now();
         let out = self.env.step(&actions)?;
         self.window.sim_s += t_sim.elapsed().as_secs_f64();
 
         // r_env + r_act, episode bookkeeping and the curriculum.
-        let reward: Vec<f32> = out.reward.iter().zip(&actions).map(|(r, a)| r + act_reward * a.v / robot.v_max).collect();
+        let reward: Vec<f32> = out.reward.iter().zip(&actions).map(|(r, a)| r + act_reward * a.v / v_max).collect();
         let mut moved = false;
         for (i, info) in out.info.iter().enumerate() {
             self.returns[i] += reward[i];
@@ -176,12 +178,12 @@ impl FlatTrainer {
         // Next observations; a finished env's transition ends in its final observation.
         let t_encode = Instant::now();
         let mut next = Vec::new();
-        observe(&self.encoder.encode(&out.obs.far), out.obs, &robot, &mut next);
+        self.observer.observe(&self.encoder.encode(&out.obs.far), out.obs, &mut next);
         let mut next_for_replay = next.clone();
         let fin = out.final_obs;
         if !fin.env.is_empty() {
             let mut last = Vec::new();
-            observe(&self.encoder.encode(&fin.obs.far), &fin.obs, &robot, &mut last);
+            self.observer.observe(&self.encoder.encode(&fin.obs.far), &fin.obs, &mut last);
             let d = next.len() / n;
             for (k, &i) in fin.env.iter().enumerate() {
                 next_for_replay[i * d..(i + 1) * d].copy_from_slice(&last[k * d..(k + 1) * d]);
@@ -272,11 +274,18 @@ pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy
     let encoder_bytes = read_encoder(dir, "encoder.bpk", device)?;
     let trained = TrainedVae::from_bytes(&encoder_bytes, device, "(the run's encoder)")?;
     let encoder = GridEncoder::new(trained, device);
-    let mut agent = Td3::new(cfg.run.td3.clone(), encoder.latent() + OBS_EXTRA, ACT_DIM, device, 0);
+    let observer = observer(&cfg)?;
+    let mut agent = Td3::new(cfg.run.td3.clone(), observer.dim(encoder.latent()), ACT_DIM, device, 0);
     load_nets(&reader, "", &mut agent).with_context(|| format!("cannot load {}", dir.join("policy.bpk").display()))?;
-    let robot = crate::sim::robot::RobotParams::from_config(&cfg.sim);
     let shield = Shield::for_sim(&cfg.sim, cfg.run.flat.shield_margin)?;
-    Ok((cfg, FlatPolicy::new(encoder, agent, robot, shield)))
+    Ok((cfg, FlatPolicy::new(encoder, agent, observer, shield)))
+}
+
+/// The observer `cfg`'s `[flat]` section asks for.
+fn observer(cfg: &RunConfig) -> Result<FlatObserver> {
+    let (f, beams) = (&cfg.run.flat, crate::sim::sensor::LidarSpec::from_config(&cfg.sim.lidar)?.beams as usize);
+    anyhow::ensure!(f.lidar_sectors <= beams, "field `flat.lidar_sectors` ({}) must not exceed the lidar's {beams} beams", f.lidar_sectors);
+    Ok(FlatObserver { robot: crate::sim::robot::RobotParams::from_config(&cfg.sim), lidar_sectors: f.lidar_sectors, lidar_range: f.lidar_range })
 }
 
 impl RunTrainer for FlatTrainer {

@@ -105,6 +105,14 @@ pub struct FlatSettings {
     /// robot this far (m) from every wall return; leave out (the paper's design) for none.
     #[serde(default)]
     pub shield_margin: Option<f32>,
+    /// Beyond the paper: the observation ends in the nearest lidar return of this many equal
+    /// sectors ([`crate::agent::lidar_sectors`]); 0 (the paper's design, and runs from
+    /// before this field) for none.
+    #[serde(default)]
+    pub lidar_sectors: usize,
+    /// Those returns are cut to this range, m.
+    #[serde(default = "crate::agent::hrl::default_lidar_range")]
+    pub lidar_range: f32,
 }
 
 /// `[schedule]`: the paper's curriculum. Targets start close (a bound on the geodesic
@@ -158,6 +166,7 @@ impl RunConfig {
         anyhow::ensure!(s.increment > 0.0, "field `schedule.increment` must be > 0");
         anyhow::ensure!((0.0..=1.0).contains(&s.success_threshold), "field `schedule.success_threshold` must be in [0, 1]");
         anyhow::ensure!(self.run.flat.shield_margin.is_none_or(|m| m >= 0.0), "field `flat.shield_margin` must be >= 0");
+        anyhow::ensure!(self.run.flat.lidar_range > 0.0, "field `flat.lidar_range` must be > 0");
         Ok(())
     }
 
