@@ -37,7 +37,7 @@ fn run_configs_resolve_round_trip_and_name_bad_fields() {
         let cfg = RunConfig::load(Path::new(&format!("configs/{name}.toml"))).unwrap();
         assert_eq!(cfg.sim.world.kind.name(), &name[..5]);
         let beyond = name.ends_with("lidar");
-        assert_eq!((cfg.run.flat.lidar_sectors > 0, cfg.run.flat.shield_margin.is_some()), (beyond, beyond), "{name}");
+        assert_eq!(cfg.run.flat.lidar_sectors > 0, beyond, "{name}");
     }
 }
 

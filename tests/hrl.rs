@@ -8,7 +8,7 @@ mod common;
 
 use glam::Vec2;
 use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
-use hrlnav::agent::lidar_sectors;
+use hrlnav::agent::{lidar_sectors, target_sectors};
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::sim::{Action, VecEnv};
@@ -65,6 +65,9 @@ fn lidar_sectors_are_the_nearest_return_per_sector_cut_to_range() {
     // Sectors that do not divide the beams still cover each beam exactly once.
     assert_eq!(lidar_sectors(&ranges, 3, 2.0), vec![0.25, 0.2, 0.75]);
     assert!(lidar_sectors(&ranges, 0, 2.0).is_empty());
+    // The target's sectors see only the beams that hit the pole (class 2); 1 elsewhere.
+    let hits = [1, 2, 1, 1, 0, 0, 2, 1];
+    assert_eq!(target_sectors(&ranges, &hits, 4, 2.0), vec![0.5, 1.0, 1.0, 0.75]);
 }
 
 fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
@@ -157,7 +160,7 @@ fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved
 
 #[test]
 fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\n", "t").unwrap();
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\n", "t").unwrap();
     let agent = untrained_agent(&cfg);
     let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 5).unwrap();
     let obs = env.reset(3).unwrap().clone();
@@ -175,14 +178,16 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     // L3 saw exactly those rows' far latents, encoded alone.
     assert_eq!(issued.l3_obs, agent.far.encode(&gather(&obs.far, obs.far_floats, &[0, 2])));
     assert_eq!(issued.l3_action.len(), 2 * 2);
-    // L2 saw those rows' near latents, then their lidar sectors, then prog2.
-    let (zn, d2) = (agent.near.latent(), agent.near.latent() + 12 + 2);
+    // L2 saw those rows' near latents, then their lidar sectors (walls, target), then prog2.
+    let (zn, d2) = (agent.near.latent(), agent.near.latent() + 2 * 12 + 2);
     assert_eq!(issued.l2_obs.len(), 3 * d2);
     let near = agent.near.encode(&gather(&obs.near, obs.near_floats, &[0, 2, 3]));
     for (k, i) in [0, 2, 3].into_iter().enumerate() {
         let row = &issued.l2_obs[k * d2..(k + 1) * d2];
         assert_eq!(&row[..zn], &near[k * zn..(k + 1) * zn]);
-        assert_eq!(row[zn..zn + 12], lidar_sectors(&obs.ranges[i * obs.beams..(i + 1) * obs.beams], 12, 2.0)[..]);
+        let scan = i * obs.beams..(i + 1) * obs.beams;
+        assert_eq!(row[zn..zn + 12], lidar_sectors(&obs.ranges[scan.clone()], 12, 2.0)[..]);
+        assert_eq!(row[zn + 12..zn + 24], target_sectors(&obs.ranges[scan.clone()], &obs.hits[scan], 12, 2.0)[..]);
     }
     // Untouched envs keep their goal and subgoal; L1 acts for all within the robot's limits.
     for i in [1, 4] {
@@ -258,11 +263,11 @@ fn evaluation_follows_the_hierarchy_through_episodes_with_markers_and_p3_figures
     assert!(stop <= summary.success, "p3 cannot stop more episodes in success than succeeded");
 }
 
-const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\nshield_margin = 0.03\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\nshield_margin = 0.03\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn hrl_configs_name_bad_fields() {
-    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin")] {
+    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }

@@ -12,12 +12,15 @@
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
 //! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent `[z_far]` | goal `(x, y) · goal_range` |
-//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors, `prog2 / goal_range` `[z_near + K + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
+//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (walls, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
 //! L2's lidar sectors (`K = l2_lidar_sectors`, 0 in the paper's design) are the nearest
 //! return per sector of the scan, cut to `l2_lidar_range`: the near latent alone draws walls
-//! too vaguely (occupied IoU 0.28) for subgoals 0.3 m away from a 0.2 m robot.
+//! too vaguely (occupied IoU 0.28) for subgoals 0.3 m away from a 0.2 m robot. With
+//! `l2_target_sectors`, K more follow: the nearest return from the target pole per sector
+//! ([`target_sectors`]), since the near latent draws the target as an arc along the walls
+//! (target precision 0.023) and L2 then misses targets it could drive straight to.
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
@@ -35,7 +38,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Policy, lidar_sectors};
+use super::{Policy, lidar_sectors, target_sectors};
 use super::shield::Shield;
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use crate::rl::ActionBounds;
@@ -159,6 +162,11 @@ pub struct HrlSettings {
     /// Those returns are cut to this range, m (the paper's 2 m line of sight for L2).
     #[serde(default = "default_lidar_range")]
     pub l2_lidar_range: f32,
+    /// Beyond the paper: L2 also sees the nearest return from the target pole in each of the
+    /// `l2_lidar_sectors` sectors; false (the paper's design, and runs from before this
+    /// field) for not.
+    #[serde(default)]
+    pub l2_target_sectors: bool,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -241,6 +249,7 @@ impl HrlSettings {
         ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
         ensure(self.l2_lidar_range > 0.0, "field `hrl.l2_lidar_range` must be > 0")?;
+        ensure(!self.l2_target_sectors || self.l2_lidar_sectors > 0, "field `hrl.l2_target_sectors` needs `hrl.l2_lidar_sectors` >= 1")?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -485,7 +494,7 @@ impl HrlAgent {
         let layer_seed = |k: u64| seed.wrapping_add(k << 32);
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
-            l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors + L2_EXTRA, L2_ACT, device, layer_seed(2)),
+            l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
             l3: Td3::new(settings.l3.td3(td3), zf, L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
@@ -510,15 +519,19 @@ impl HrlAgent {
     }
 
     /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `near [N, near_floats]` grids and
-    /// `ranges [N, beams]` scans.
-    pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], beams: usize, rows: &[usize]) -> Vec<f32> {
+    /// `ranges`, `hits [N, beams]` scans.
+    pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
         let zn = self.near.latent();
         let latents = if rows.is_empty() { Vec::new() } else { self.near.encode(&gather(near, near_floats, rows)) };
         let mut out = Vec::with_capacity(rows.len() * self.l2_sensing_dim());
         for (k, &i) in rows.iter().enumerate() {
             out.extend_from_slice(&latents[k * zn..(k + 1) * zn]);
-            out.extend(lidar_sectors(&ranges[i * beams..(i + 1) * beams], s.l2_lidar_sectors, s.l2_lidar_range));
+            let scan = i * beams..(i + 1) * beams;
+            out.extend(lidar_sectors(&ranges[scan.clone()], s.l2_lidar_sectors, s.l2_lidar_range));
+            if s.l2_target_sectors {
+                out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l2_lidar_sectors, s.l2_lidar_range));
+            }
         }
         out
     }
@@ -543,7 +556,7 @@ impl HrlAgent {
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
         if !out.sub_rows.is_empty() {
-            let sensing = self.l2_sensing(&obs.near, obs.near_floats, &obs.ranges, obs.beams, &out.sub_rows);
+            let sensing = self.l2_sensing(&obs.near, obs.near_floats, &obs.ranges, &obs.hits, obs.beams, &out.sub_rows);
             let zs = self.l2_sensing_dim();
             for (k, &i) in out.sub_rows.iter().enumerate() {
                 out.l2_obs.extend_from_slice(&sensing[k * zs..(k + 1) * zs]);

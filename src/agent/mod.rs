@@ -5,7 +5,7 @@ pub mod hrl;
 pub mod random;
 pub mod shield;
 
-use crate::sim::sensor::Observations;
+use crate::sim::sensor::{HitClass, Observations};
 use crate::sim::{Action, StepOutput};
 
 /// Maps a batch of observations to one action per env. Policies with state of their own
@@ -37,12 +37,25 @@ pub trait Policy {
 /// far grid) may see it: the nearest return in each of `sectors` equal sectors of one scan
 /// (`ranges [B]`, in beam order), cut to `range` and divided by it, `[sectors]` in `[0, 1]`.
 pub fn lidar_sectors(ranges: &[f32], sectors: usize, range: f32) -> Vec<f32> {
+    nearest_per_sector(ranges.iter().copied().enumerate(), ranges.len(), sectors, range)
+}
+
+/// As [`lidar_sectors`], but of the returns from the target pole alone (`hits [B]`, the
+/// scan's [`HitClass`] per beam); 1 where a sector has none within `range`.
+pub fn target_sectors(ranges: &[f32], hits: &[u32], sectors: usize, range: f32) -> Vec<f32> {
+    let target = ranges.iter().copied().enumerate().filter(|&(b, _)| hits[b] == HitClass::Target as u32);
+    nearest_per_sector(target, ranges.len(), sectors, range)
+}
+
+/// The nearest of `returns` (beam index, range) in each of `sectors` equal sectors of a
+/// `beams`-beam scan, cut to `range` and divided by it.
+fn nearest_per_sector(returns: impl Iterator<Item = (usize, f32)>, beams: usize, sectors: usize, range: f32) -> Vec<f32> {
     let mut nearest = vec![range; sectors];
     if sectors == 0 {
         return nearest;
     }
-    for (b, &r) in ranges.iter().enumerate() {
-        let k = b * sectors / ranges.len();
+    for (b, r) in returns {
+        let k = b * sectors / beams;
         nearest[k] = nearest[k].min(r);
     }
     nearest.iter().map(|r| r / range).collect()

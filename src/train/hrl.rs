@@ -454,11 +454,13 @@ impl HrlTrainer {
         let mut next_far = out.obs.far.clone();
         let mut next_near = out.obs.near.clone();
         let mut next_ranges = out.obs.ranges.clone();
+        let mut next_hits = out.obs.hits.clone();
         let (ff, nf, nb) = (out.obs.far_floats, out.obs.near_floats, out.obs.beams);
         for (k, &i) in out.final_obs.env.iter().enumerate() {
             next_far[i * ff..(i + 1) * ff].copy_from_slice(&out.final_obs.obs.far[k * ff..(k + 1) * ff]);
             next_near[i * nf..(i + 1) * nf].copy_from_slice(&out.final_obs.obs.near[k * nf..(k + 1) * nf]);
             next_ranges[i * nb..(i + 1) * nb].copy_from_slice(&out.final_obs.obs.ranges[k * nb..(k + 1) * nb]);
+            next_hits[i * nb..(i + 1) * nb].copy_from_slice(&out.final_obs.obs.hits[k * nb..(k + 1) * nb]);
         }
 
         // p3's "not reached" samples from random running envs' current observations.
@@ -493,7 +495,7 @@ impl HrlTrainer {
         // 4. L2's transitions where the subgoal ended.
         let t_encode = Instant::now();
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
-        let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, nb, &sub_rows);
+        let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
         let far_latents = if goal_rows.is_empty() { Vec::new() } else { self.agent.far.encode(&gather(&next_far, ff, &goal_rows)) };
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
