@@ -42,7 +42,7 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"hrl\"\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nshield_margin = 0.03\n"), "safety filter (3 cm)");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nshield_margin = 0.03\n"), "L2 sees 16 lidar sectors; safety filter (3 cm)");
-    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n"), "L2 sees 16 lidar sectors, walls and target apart");
+    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n"), "L2 sees 16 lidar sectors and the target's returns per sector");
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nlidar_sectors = 16\nshield_margin = 0.03\n"), "sees 16 lidar sectors; safety filter (3 cm)");

@@ -12,7 +12,7 @@
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
 //! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent `[z_far]` | goal `(x, y) · goal_range` |
-//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (walls, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
+//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
 //! L2's lidar sectors (`K = l2_lidar_sectors`, 0 in the paper's design) are the nearest
@@ -38,7 +38,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Policy, lidar_sectors, target_sectors};
+use super::{Policy, default_lidar_range, lidar_sectors, target_sectors};
 use super::shield::Shield;
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use crate::rl::ActionBounds;
@@ -178,10 +178,6 @@ pub struct HrlSettings {
     pub p3: P3Settings,
 }
 
-/// The paper's 2 m line of sight for L2, also the flat agent's default.
-pub fn default_lidar_range() -> f32 {
-    2.0
-}
 
 /// One layer's learner and exploration, over the run's `[td3]` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

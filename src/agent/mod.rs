@@ -33,6 +33,12 @@ pub trait Policy {
     }
 }
 
+/// Range the lidar sectors are cut to unless a config says otherwise, m: the paper's 2 m line
+/// of sight for L2.
+pub fn default_lidar_range() -> f32 {
+    2.0
+}
+
 /// Beyond the paper, the lidar as L2 (beside the near grid) and the flat agent (beside the
 /// far grid) may see it: the nearest return in each of `sectors` equal sectors of one scan
 /// (`ranges [B]`, in beam order), cut to `range` and divided by it, `[sectors]` in `[0, 1]`.

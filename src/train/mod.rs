@@ -111,7 +111,7 @@ pub struct FlatSettings {
     #[serde(default)]
     pub lidar_sectors: usize,
     /// Those returns are cut to this range, m.
-    #[serde(default = "crate::agent::hrl::default_lidar_range")]
+    #[serde(default = "crate::agent::default_lidar_range")]
     pub lidar_range: f32,
 }
 
