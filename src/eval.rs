@@ -179,7 +179,7 @@ pub struct Trials {
 }
 
 /// Runs `policy` on `env` until `trials` episodes have ended and returns them in trial
-/// order, with env 0's first episode recorded. Env `i` plays trials `i, i + N, i + 2N, …`,
+/// order (every one with its geodesic shortest path), with env 0's first episode recorded. Env `i` plays trials `i, i + N, i + 2N, …`,
 /// so short episodes do not crowd out long ones; `on_episode` is called once per counted
 /// episode (progress bars).
 pub fn run_trials(
@@ -194,6 +194,7 @@ pub fn run_trials(
     let mut stops = vec![None; trials];
     let mut played = vec![0usize; n];
     let mut remaining = trials;
+    env.set_geodesic_for_failures(true);
     env.reset(seed)?;
     policy.begin(n);
     let mut world = Some(env.worlds()[0].clone());

@@ -98,9 +98,9 @@ fn reaching_the_target_pays_the_reach_reward() {
         for i in 0..n {
             if let Some(info) = out.info[i] {
                 ended += 1;
-                let l = info.shortest_path.expect("every finished episode gets a geodesic");
-                assert!(l > 0.0, "start and target are apart, l {l}");
+                assert_eq!(info.shortest_path.is_some(), info.success, "without asking, only successes get a geodesic");
                 if info.success {
+                    let l = info.shortest_path.unwrap();
                     assert_eq!(out.reward[i], cfg.reward.reach);
                     assert!(out.terminated[i]);
                     assert!(l <= info.path_length + 0.2, "l {l} vs path {}", info.path_length);

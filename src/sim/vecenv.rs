@@ -31,9 +31,10 @@ pub struct EpisodeInfo {
     pub return_env: f32,
     /// Path driven, m.
     pub path_length: f32,
-    /// Geodesic shortest path from start to the reach radius (SPL's `l_i`), m, for every
-    /// finished episode (failures too, so evaluations can tell far targets from near ones);
-    /// `None` when no collision-free path exists.
+    /// Geodesic shortest path from start to the reach radius (SPL's `l_i`), m, for successful
+    /// episodes, and for failures too after [`VecEnv::set_geodesic_for_failures`] (so
+    /// evaluations can tell far targets from near ones); `None` otherwise and when no
+    /// collision-free path exists.
     pub shortest_path: Option<f32>,
 }
 
@@ -107,6 +108,9 @@ pub struct VecEnv {
     truncated: Vec<bool>,
     info: Vec<Option<EpisodeInfo>>,
     done: Vec<bool>,
+    /// Whether failed episodes get their geodesic too (a Dijkstra per episode end, costly
+    /// next to the random walker's short episodes).
+    geodesic_for_failures: bool,
     timing: StepTiming,
 }
 
@@ -139,6 +143,7 @@ impl VecEnv {
             truncated: vec![false; n],
             info: vec![None; n],
             done: vec![false; n],
+            geodesic_for_failures: false,
             timing: StepTiming::default(),
         })
     }
@@ -188,6 +193,11 @@ impl VecEnv {
     /// Bounds the geodesic start–target distance of episodes drawn from now on.
     pub fn set_curriculum(&mut self, c: CurriculumConfig) {
         self.world_params.curriculum = c;
+    }
+
+    /// From now on, failed episodes get their geodesic `shortest_path` too.
+    pub fn set_geodesic_for_failures(&mut self, on: bool) {
+        self.geodesic_for_failures = on;
     }
 
     /// Time spent per phase since the last call.
@@ -285,7 +295,7 @@ impl VecEnv {
             self.final_obs.states.push(self.states[i]);
         }
         if !self.final_obs.env.is_empty() {
-            let params = &self.world_params;
+            let (params, for_failures) = (&self.world_params, self.geodesic_for_failures);
             (
                 self.worlds.par_iter_mut(),
                 self.rngs.par_iter_mut(),
@@ -299,7 +309,9 @@ impl VecEnv {
                 .filter(|(_, _, _, _, info, _, _)| info.is_some())
                 .for_each(|(world, rng, state, ep, info, vel, odom)| {
                     let info = info.as_mut().expect("filtered");
-                    info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
+                    if info.success || for_failures {
+                        info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
+                    }
                     *world = World::generate(params, rng);
                     *state = RobotState::at(world.start);
                     *ep = EpisodeState::default();
