@@ -435,9 +435,10 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
             let command = format!("cargo run --release -- report{}", shield_margin.map_or(String::new(), |m| format!(" --shield-margin {m}")));
-            crate::fsutil::write_atomic(&out, crate::report::table_md(&cells, &command).as_bytes())?;
+            let table = crate::report::table_md(&cells, &command);
+            crate::fsutil::write_atomic(&out, table.as_bytes())?;
             crate::fsutil::write_atomic(&out.with_extension("json"), serde_json::to_string_pretty(&cells)?.as_bytes())?;
-            println!("{}\n{}: written, with the evaluations in {}", crate::report::table_md(&cells, &command), out.display(), out.with_extension("json").display());
+            println!("{table}\n{}: written, with the evaluations in {}", out.display(), out.with_extension("json").display());
         }
         Command::Render { common, agent, run, seed, episodes, out, grids, shield_margin } => {
             let (s, trained) = agent_setup(&common, agent, run.as_deref(), shield_margin)?;

@@ -179,9 +179,9 @@ pub struct Trials {
 }
 
 /// Runs `policy` on `env` until `trials` episodes have ended and returns them in trial
-/// order (every one with its geodesic shortest path), with env 0's first episode recorded. Env `i` plays trials `i, i + N, i + 2N, …`,
-/// so short episodes do not crowd out long ones; `on_episode` is called once per counted
-/// episode (progress bars).
+/// order (every one with its geodesic shortest path), with env 0's first episode recorded.
+/// Env `i` plays trials `i, i + N, i + 2N, …`, so short episodes do not crowd out long
+/// ones; `on_episode` is called once per counted episode (progress bars).
 pub fn run_trials(
     env: &mut VecEnv,
     policy: &mut dyn Policy,
