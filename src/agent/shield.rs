@@ -1,7 +1,15 @@
 //! A reactive safety filter beyond the paper: before each control step, the forward velocity
 //! is scaled down until the step's arc keeps the robot's disc `margin` clear of every wall
-//! return of the current scan; the turn rate is kept. The policy still learns where to go;
-//! the filter only refuses to drive into what the lidar sees.
+//! return of the current scan; the turn rate is kept while any forward motion is left. The
+//! policy still learns where to go; the filter only refuses to drive into what the lidar sees.
+//!
+//! When the asked turn rate leaves no forward motion at all, the robot turns in place, away
+//! from the nearest wall return ahead, at least half as fast as it can. Keeping the asked rate
+//! there (the first version) let a deterministic policy that points into a wall sit still:
+//! the same scan gave the same command until the episode timed out, which was most of the
+//! flat agent's timeouts behind the filter. (Other turn rates with forward motion do not
+//! help: over one 0.2 s step an arc is nearly straight, so where the asked rate is blocked
+//! they are too.)
 //!
 //! Why it is exact enough: walls do not move, the lidar sits at the robot's centre and a
 //! disc can always turn in place, so a step that keeps its arc clear of the scan's returns
@@ -22,6 +30,8 @@ use crate::sim::sensor::{HitClass, LidarSpec, Observations};
 
 /// Forward-velocity shares tried, largest first; 0 (turn in place) is always safe.
 const SPEED_SHARES: [f32; 8] = [1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0];
+/// Smallest turn in place the filter gives a blocked robot, as a share of `omega_max`.
+const BLOCKED_TURN_SHARE: f32 = 0.5;
 /// Points along a step's arc where the clearance is checked (its chords are then at most
 /// `v_max · dt / ARC_POINTS` long: 2 cm with the default robot, within the margin).
 const ARC_POINTS: usize = 5;
@@ -34,6 +44,7 @@ pub struct Shield {
     radius: f32,
     margin: f32,
     dt: f32,
+    omega_max: f32,
     /// Returns farther than this cannot be reached within one step, m.
     horizon: f32,
 }
@@ -46,6 +57,7 @@ impl Shield {
             radius: robot.radius,
             margin,
             dt: robot.dt,
+            omega_max: robot.omega_max,
             horizon: robot.v_max.abs().max(robot.v_min.abs()) * robot.dt + robot.radius + margin,
         }
     }
@@ -61,7 +73,8 @@ impl Shield {
     /// arc over one step keeps, at every checked point, the clearance to the nearest wall
     /// return (robot frame, from `ranges`/`hits` of one scan) at least `radius + margin`,
     /// or at least the current clearance when that is already smaller (so a robot that the
-    /// beam gaps let too close can still move along or away).
+    /// beam gaps let too close can still move along or away). When that share is 0, a turn
+    /// in place away from the nearest return (module docs).
     pub fn filter(&self, cmd: Action, ranges: &[f32], hits: &[u32]) -> Action {
         if cmd.v == 0.0 {
             return cmd;
@@ -82,7 +95,17 @@ impl Shield {
             .into_iter()
             .find(|&s| (1..=ARC_POINTS).all(|j| clearance(arc_point(s * cmd.v, cmd.omega, self.dt * j as f32 / ARC_POINTS as f32)) >= needed))
             .unwrap_or(0.0);
-        Action { v: share * cmd.v, omega: cmd.omega }
+        if share > 0.0 {
+            return Action { v: share * cmd.v, omega: cmd.omega };
+        }
+        // Away from the nearest return ahead (what blocks); dead ahead, to the asked side.
+        let nearest_ahead = walls.iter().filter(|w| w.x > 0.0).min_by(|a, b| a.length_squared().total_cmp(&b.length_squared()));
+        let side = match nearest_ahead {
+            Some(w) if w.y.abs() > 1e-3 * w.x => -w.y.signum(),
+            _ if cmd.omega < 0.0 => -1.0,
+            _ => 1.0,
+        };
+        Action { v: 0.0, omega: side * cmd.omega.abs().max(BLOCKED_TURN_SHARE * self.omega_max) }
     }
 
     /// [`Self::filter`] over every env of `obs`, writing the filtered commands back into
