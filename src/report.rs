@@ -34,8 +34,13 @@ pub struct Cell {
 pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     let mut parts = Vec::new();
     match run.agent {
-        AgentKind::Hrl if run.hrl.l2_lidar_sectors > 0 => {
-            parts.push(format!("L2 sees {} lidar sectors{}", run.hrl.l2_lidar_sectors, if run.hrl.l2_target_sectors { " and the target's returns per sector" } else { "" }))
+        AgentKind::Hrl => {
+            if run.hrl.l2_lidar_sectors > 0 {
+                parts.push(format!("L2 sees {} lidar sectors{}", run.hrl.l2_lidar_sectors, if run.hrl.l2_target_sectors { " and the target's returns per sector" } else { "" }));
+            }
+            if run.hrl.l3_target_sectors > 0 {
+                parts.push(format!("L3 sees the target's returns in {} sectors", run.hrl.l3_target_sectors));
+            }
         }
         AgentKind::Flat if run.flat.lidar_sectors > 0 => parts.push(format!("sees {} lidar sectors", run.flat.lidar_sectors)),
         _ => {}

@@ -43,6 +43,7 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"flat\"\n[flat]\nshield_margin = 0.03\n"), "safety filter (3 cm)");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nshield_margin = 0.03\n"), "L2 sees 16 lidar sectors; safety filter (3 cm)");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n"), "L2 sees 16 lidar sectors and the target's returns per sector");
+    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_target_sectors = 16\n"), "L3 sees the target's returns in 16 sectors");
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nlidar_sectors = 16\nshield_margin = 0.03\n"), "sees 16 lidar sectors; safety filter (3 cm)");

@@ -11,7 +11,7 @@
 //!
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
-//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent `[z_far]` | goal `(x, y) · goal_range` |
+//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, the target's sectors `[z_far (+ K3)]` | goal `(x, y) · goal_range` |
 //! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
@@ -21,6 +21,9 @@
 //! `l2_target_sectors`, K more follow: the nearest return from the target pole per sector
 //! ([`target_sectors`]), since the near latent draws the target as an arc along the walls
 //! (target precision 0.023) and L2 then misses targets it could drive straight to.
+//! `l3_target_sectors = K3` does the same for L3 over `l3_target_range` (the far grid's
+//! 10 m by default), after the far latent: that latent draws the target as a blob (target
+//! precision 0.044), and in mazes L3 lost 17 % of the targets within 5 m of the start.
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
@@ -167,6 +170,14 @@ pub struct HrlSettings {
     /// field) for not.
     #[serde(default)]
     pub l2_target_sectors: bool,
+    /// Beyond the paper: L3 also sees the nearest return from the target pole in each of
+    /// this many sectors, cut to `l3_target_range`; 0 (the paper's design, and runs from
+    /// before this field) for none.
+    #[serde(default)]
+    pub l3_target_sectors: usize,
+    /// m; the far grid's extent by default.
+    #[serde(default = "default_l3_target_range")]
+    pub l3_target_range: f32,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -178,6 +189,11 @@ pub struct HrlSettings {
     pub p3: P3Settings,
 }
 
+
+/// The far grid's extent in `configs/default.toml`, m: L3 sees the target as far as its grid.
+fn default_l3_target_range() -> f32 {
+    10.0
+}
 
 /// One layer's learner and exploration, over the run's `[td3]` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -246,6 +262,7 @@ impl HrlSettings {
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
         ensure(self.l2_lidar_range > 0.0, "field `hrl.l2_lidar_range` must be > 0")?;
         ensure(!self.l2_target_sectors || self.l2_lidar_sectors > 0, "field `hrl.l2_target_sectors` needs `hrl.l2_lidar_sectors` >= 1")?;
+        ensure(self.l3_target_range > 0.0, "field `hrl.l3_target_range` must be > 0")?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -450,7 +467,7 @@ impl Explore for Deterministic {
 /// What [`HrlAgent::act`] issued in one low-level step, rows in env order.
 #[derive(Debug, Clone, Default)]
 pub struct Issued {
-    /// Envs that got a new goal, their L3 observations `[G, z_far]` and actions `[G, 2]`.
+    /// Envs that got a new goal, their L3 observations `[G, z_far + K3]` and actions `[G, 2]`.
     pub goal_rows: Vec<usize>,
     pub l3_obs: Vec<f32>,
     pub l3_action: Vec<f32>,
@@ -491,7 +508,7 @@ impl HrlAgent {
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
             l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), zf, L3_ACT, device, layer_seed(3)),
+            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_target_sectors, L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
             settings,
@@ -532,6 +549,25 @@ impl HrlAgent {
         out
     }
 
+    /// L3's observation `[R, z_far + l3_target_sectors]` of rows `rows` of `far [N,
+    /// far_floats]` grids and `ranges`, `hits [N, beams]` scans; its first `z_far` floats
+    /// are the far latent, which `p3` sees.
+    pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
+        let s = &self.settings;
+        let latents = if rows.is_empty() { Vec::new() } else { self.far.encode(&gather(far, far_floats, rows)) };
+        if s.l3_target_sectors == 0 {
+            return latents;
+        }
+        let zf = self.far.latent();
+        let mut out = Vec::with_capacity(rows.len() * self.l3.obs_dim());
+        for (k, &i) in rows.iter().enumerate() {
+            out.extend_from_slice(&latents[k * zf..(k + 1) * zf]);
+            let scan = i * beams..(i + 1) * beams;
+            out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l3_target_sectors, s.l3_target_range));
+        }
+        out
+    }
+
     /// Issues goals and subgoals where `layers` need them (one forward pass per layer over
     /// only those rows; the encoders see only those rows' grids), then L1's actions for
     /// every env into `actions`.
@@ -539,7 +575,7 @@ impl HrlAgent {
         let s = &self.settings;
         let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
         if !out.goal_rows.is_empty() {
-            out.l3_obs = self.far.encode(&gather(&obs.far, obs.far_floats, &out.goal_rows));
+            out.l3_obs = self.l3_obs(&obs.far, obs.far_floats, &obs.ranges, &obs.hits, obs.beams, &out.goal_rows);
             out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
             self.l3.act(&out.l3_obs, &mut out.l3_action);
             for (k, &i) in out.goal_rows.iter().enumerate() {

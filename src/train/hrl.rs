@@ -345,7 +345,9 @@ impl HrlTrainer {
         let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
         let h = &cfg.run.hrl;
         let beams = env.obs().beams;
-        anyhow::ensure!(h.l2_lidar_sectors <= beams, "field `hrl.l2_lidar_sectors` ({}) must not exceed the lidar's {beams} beams", h.l2_lidar_sectors);
+        for (field, sectors) in [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)] {
+            anyhow::ensure!(sectors <= beams, "field `{field}` ({sectors}) must not exceed the lidar's {beams} beams");
+        }
         let zf = agent.far.latent();
         // Each layer's transitions are shaped as its learner (`HrlAgent::new` says how).
         let replay = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| ReplayBuffer::new(l.buffer_size, td3.obs_dim(), td3.act_dim()));
@@ -420,13 +422,13 @@ impl HrlTrainer {
             let mut explorer = Explorer { rng: &mut self.rng, settings: &s, warm_up };
             self.agent.act(&mut self.layers, self.env.obs(), &mut explorer, &mut actions)
         };
-        let d3 = self.replay[2].obs_dim();
+        let (d3, zf) = (self.replay[2].obs_dim(), self.agent.far.latent());
         for (k, &i) in issued.goal_rows.iter().enumerate() {
             let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
             self.pending3[i] = Pending { obs: obs.to_vec(), action: issued.l3_action[k * L3_ACT..(k + 1) * L3_ACT].to_vec(), ..Default::default() };
             self.history2[i].clear();
             // L3 never acts where the target is reached (that ends the episode).
-            self.p3_sample(obs, false);
+            self.p3_sample(&obs[..zf], false);
         }
         let d2 = self.replay[1].obs_dim();
         for (k, &i) in issued.sub_rows.iter().enumerate() {
@@ -497,7 +499,7 @@ impl HrlTrainer {
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
         let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
-        let far_latents = if goal_rows.is_empty() { Vec::new() } else { self.agent.far.encode(&gather(&next_far, ff, &goal_rows)) };
+        let l3_next = self.agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, &goal_rows);
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
         let zs = self.agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {
@@ -530,10 +532,9 @@ impl HrlTrainer {
         }
 
         // 5. L3's transitions where the goal ended; p3's samples of final observations.
-        let zf = self.agent.far.latent();
         for (k, &i) in goal_rows.iter().enumerate() {
             let (a, e, p) = (adv[i], self.layers[i], self.pending3[i].clone());
-            let next = &far_latents[k * zf..(k + 1) * zf];
+            let next = &l3_next[k * d3..(k + 1) * d3];
             let reward = p.r_env + r_act(s.goal(&p.action), s.act_reward);
             let action = if self.hindsight[2] { s.hindsight_goal_action(e.goal_motion.translation).to_vec() } else { p.action.clone() };
             self.push(Layer::L3, &p.obs, &action, reward, next, terminated[i]);
@@ -547,7 +548,7 @@ impl HrlTrainer {
                 self.hindsight_goal(i, e.goal_motion.translation);
             }
             if let Some(info) = infos[i] {
-                self.p3_sample(next, info.success);
+                self.p3_sample(&next[..zf], info.success);
             }
         }
 
