@@ -666,7 +666,10 @@ fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, dev
 
 /// Trains to `steps` (default: the config's) with a progress bar, then prints a summary.
 fn train_run<T: RunTrainer>(mut trainer: T, dir: &std::path::Path, steps: Option<u64>) -> Result<()> {
-    let total = steps.unwrap_or(trainer.cfg().run.train.steps);
+    if let Some(steps) = steps {
+        trainer.set_steps(steps);
+    }
+    let total = trainer.cfg().run.train.steps;
     let bar = progress(total, "env steps");
     bar.set_position(trainer.steps());
     let mut rows = trainer.rows().len();

@@ -23,7 +23,7 @@
 //! (target precision 0.023) and L2 then misses targets it could drive straight to.
 //! `l3_target_sectors = K3` does the same for L3 over `l3_target_range` (the far grid's
 //! 10 m by default), after the far latent: that latent draws the target as a blob (target
-//! precision 0.044), and in mazes L3 lost 17 % of the targets within 5 m of the start.
+//! precision 0.044), and in mazes 17 % of the targets within 5 m of the start were missed.
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1

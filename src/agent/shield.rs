@@ -7,9 +7,9 @@
 //! from the nearest wall return ahead, at least half as fast as it can. Keeping the asked rate
 //! there (the first version) let a deterministic policy that points into a wall sit still:
 //! the same scan gave the same command until the episode timed out, which was most of the
-//! flat agent's timeouts behind the filter. (Other turn rates with forward motion do not
-//! help: over one 0.2 s step an arc is nearly straight, so where the asked rate is blocked
-//! they are too.)
+//! flat agent's timeouts behind the filter. (Other turn rates with forward motion would
+//! rarely help: over one 0.2 s step an arc is nearly straight, so where the asked rate is
+//! blocked they mostly are too.)
 //!
 //! Why it is exact enough: walls do not move, the lidar sits at the robot's centre and a
 //! disc can always turn in place, so a step that keeps its arc clear of the scan's returns

@@ -766,6 +766,9 @@ impl RunTrainer for HrlTrainer {
     fn cfg(&self) -> &RunConfig {
         &self.cfg
     }
+    fn set_steps(&mut self, steps: u64) {
+        self.cfg.run.train.steps = steps;
+    }
 
     fn steps(&self) -> u64 {
         self.steps

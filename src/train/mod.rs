@@ -236,6 +236,8 @@ pub fn read_encoder(dir: &Path, file: &str, device: &Device) -> Result<Vec<u8>> 
 /// What the training loop needs of a trainer.
 pub trait RunTrainer {
     fn cfg(&self) -> &RunConfig;
+    /// Moves the run's end to `steps` (`train.steps`, which its `config.toml` then records).
+    fn set_steps(&mut self, steps: u64);
     /// Env transitions so far.
     fn steps(&self) -> u64;
     /// One vec step and its updates.

@@ -142,5 +142,12 @@ pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &
     for f in files {
         assert!(run.join(f).is_file(), "{f} missing");
     }
+    // `--steps` with `--resume` moves the run's end, and the resolved config records it
+    // (it kept the first end, so a later resume went on to that).
+    let further = total + 800;
+    let out = hrlnav(&["train", "--resume", run.to_str().unwrap(), "--steps", &further.to_string(), "--threads", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(*metric_steps(&run).last().unwrap(), further);
+    assert_eq!(hrlnav::train::RunConfig::load(&run.join("config.toml")).unwrap().run.train.steps, further);
     run
 }
