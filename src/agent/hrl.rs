@@ -189,7 +189,6 @@ pub struct HrlSettings {
     pub p3: P3Settings,
 }
 
-
 /// The far grid's extent in `configs/default.toml`, m: L3 sees the target as far as its grid.
 fn default_l3_target_range() -> f32 {
     10.0
@@ -480,6 +479,20 @@ pub struct Issued {
     pub l1_action: Vec<f32>,
 }
 
+/// Per row of `rows`: its grid of `grids [N, grid_floats]` through `encoder` (the rows
+/// encoded together), then what `scan_part` appends for that env's beams `i·beams ..
+/// (i+1)·beams` of the scans. The layers' observations are built this way.
+fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: &[usize], beams: usize, mut scan_part: impl FnMut(std::ops::Range<usize>, &mut Vec<f32>)) -> Vec<f32> {
+    let z = encoder.latent();
+    let latents = if rows.is_empty() { Vec::new() } else { encoder.encode(&gather(grids, grid_floats, rows)) };
+    let mut out = Vec::with_capacity(latents.len());
+    for (k, &i) in rows.iter().enumerate() {
+        out.extend_from_slice(&latents[k * z..(k + 1) * z]);
+        scan_part(i * beams..(i + 1) * beams, &mut out);
+    }
+    out
+}
+
 /// The three TD3 learners, the two frozen encoders and `p3`.
 pub struct HrlAgent {
     pub settings: HrlSettings,
@@ -535,18 +548,12 @@ impl HrlAgent {
     /// `ranges`, `hits [N, beams]` scans.
     pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
-        let zn = self.near.latent();
-        let latents = if rows.is_empty() { Vec::new() } else { self.near.encode(&gather(near, near_floats, rows)) };
-        let mut out = Vec::with_capacity(rows.len() * self.l2_sensing_dim());
-        for (k, &i) in rows.iter().enumerate() {
-            out.extend_from_slice(&latents[k * zn..(k + 1) * zn]);
-            let scan = i * beams..(i + 1) * beams;
+        latents_then(&self.near, near, near_floats, rows, beams, |scan, out| {
             out.extend(lidar_sectors(&ranges[scan.clone()], s.l2_lidar_sectors, s.l2_lidar_range));
             if s.l2_target_sectors {
                 out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l2_lidar_sectors, s.l2_lidar_range));
             }
-        }
-        out
+        })
     }
 
     /// L3's observation `[R, z_far + l3_target_sectors]` of rows `rows` of `far [N,
@@ -554,18 +561,9 @@ impl HrlAgent {
     /// are the far latent, which `p3` sees.
     pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
-        let latents = if rows.is_empty() { Vec::new() } else { self.far.encode(&gather(far, far_floats, rows)) };
-        if s.l3_target_sectors == 0 {
-            return latents;
-        }
-        let zf = self.far.latent();
-        let mut out = Vec::with_capacity(rows.len() * self.l3.obs_dim());
-        for (k, &i) in rows.iter().enumerate() {
-            out.extend_from_slice(&latents[k * zf..(k + 1) * zf]);
-            let scan = i * beams..(i + 1) * beams;
+        latents_then(&self.far, far, far_floats, rows, beams, |scan, out| {
             out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l3_target_sectors, s.l3_target_range));
-        }
-        out
+        })
     }
 
     /// Issues goals and subgoals where `layers` need them (one forward pass per layer over
