@@ -667,6 +667,9 @@ fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, dev
 /// Trains to `steps` (default: the config's) with a progress bar, then prints a summary.
 fn train_run<T: RunTrainer>(mut trainer: T, dir: &std::path::Path, steps: Option<u64>) -> Result<()> {
     if let Some(steps) = steps {
+        // An end before the checkpoint would be written into config.toml while the run's
+        // checkpoint stands past it (a resume with --steps 3580000 of a run at 3.6 M did so).
+        anyhow::ensure!(steps >= trainer.steps(), "{}: --steps {steps} is before the run's checkpoint at {} env steps", dir.display(), trainer.steps());
         trainer.set_steps(steps);
     }
     let total = trainer.cfg().run.train.steps;

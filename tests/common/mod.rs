@@ -149,5 +149,10 @@ pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(*metric_steps(&run).last().unwrap(), further);
     assert_eq!(hrlnav::train::RunConfig::load(&run.join("config.toml")).unwrap().run.train.steps, further);
+    // Regression: an end before the checkpoint was accepted and written into config.toml.
+    let out = hrlnav(&["train", "--resume", run.to_str().unwrap(), "--steps", &total.to_string(), "--threads", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains(&format!("--steps {total} is before the run's checkpoint at {further} env steps")), "{err}");
+    assert_eq!(hrlnav::train::RunConfig::load(&run.join("config.toml")).unwrap().run.train.steps, further);
     run
 }
