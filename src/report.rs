@@ -38,8 +38,16 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
             if run.hrl.l2_lidar_sectors > 0 {
                 parts.push(format!("L2 sees {} lidar sectors{}", run.hrl.l2_lidar_sectors, if run.hrl.l2_target_sectors { " and the target's returns per sector" } else { "" }));
             }
+            if run.hrl.l3_lidar_sectors > 0 {
+                parts.push(format!("L3 sees {} lidar sectors", run.hrl.l3_lidar_sectors));
+            }
             if run.hrl.l3_target_sectors > 0 {
                 parts.push(format!("L3 sees the target's returns in {} sectors", run.hrl.l3_target_sectors));
+            }
+            for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
+                if let Some(g) = layer.gamma {
+                    parts.push(format!("{name} discounts by {g}"));
+                }
             }
         }
         AgentKind::Flat if run.flat.lidar_sectors > 0 => parts.push(format!("sees {} lidar sectors", run.flat.lidar_sectors)),

@@ -160,7 +160,7 @@ fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved
 
 #[test]
 fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\nl3_target_sectors = 8\n", "t").unwrap();
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\nl3_lidar_sectors = 6\nl3_target_sectors = 8\n", "t").unwrap();
     let agent = untrained_agent(&cfg);
     let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 5).unwrap();
     let obs = env.reset(3).unwrap().clone();
@@ -175,15 +175,17 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     assert_eq!(issued.goal_rows, vec![0, 2]);
     assert_eq!(issued.sub_rows, vec![0, 2, 3]);
     assert!(layers.iter().all(|e| !e.need_goal && !e.need_sub));
-    // L3 saw exactly those rows' far latents, encoded alone, then their target sectors.
-    let (zf, d3) = (agent.far.latent(), agent.far.latent() + 8);
+    // L3 saw exactly those rows' far latents, encoded alone, then their lidar sectors, then
+    // their target sectors.
+    let (zf, d3) = (agent.far.latent(), agent.far.latent() + 6 + 8);
     assert_eq!(issued.l3_obs.len(), 2 * d3);
     let far = agent.far.encode(&gather(&obs.far, obs.far_floats, &[0, 2]));
     for (k, i) in [0, 2].into_iter().enumerate() {
         let row = &issued.l3_obs[k * d3..(k + 1) * d3];
         assert_eq!(&row[..zf], &far[k * zf..(k + 1) * zf]);
         let scan = i * obs.beams..(i + 1) * obs.beams;
-        assert_eq!(row[zf..], target_sectors(&obs.ranges[scan.clone()], &obs.hits[scan], 8, 10.0)[..]);
+        assert_eq!(row[zf..zf + 6], lidar_sectors(&obs.ranges[scan.clone()], 6, 2.0)[..]);
+        assert_eq!(row[zf + 6..], target_sectors(&obs.ranges[scan.clone()], &obs.hits[scan], 8, 10.0)[..]);
     }
     assert_eq!(issued.l3_action.len(), 2 * 2);
     // L2 saw those rows' near latents, then their lidar sectors (walls, target), then prog2.
@@ -207,6 +209,14 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     let robot = RobotParams::from_config(&cfg.sim);
     assert!(actions.iter().all(|a| (robot.v_min..=robot.v_max).contains(&a.v) && a.omega.abs() <= robot.omega_max));
     assert_eq!(issued.l1_obs.len(), 5 * 3);
+}
+
+#[test]
+fn a_layers_own_gamma_replaces_td3_gamma_for_that_layer_only() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl.l3]\ngamma = 0.98\n", "t").unwrap();
+    let agent = untrained_agent(&cfg);
+    assert_eq!(agent.l3.config().gamma, 0.98);
+    assert_eq!((agent.l1.config().gamma, agent.l2.config().gamma), (0.95, 0.95));
 }
 
 #[test]
@@ -271,11 +281,11 @@ fn evaluation_follows_the_hierarchy_through_episodes_with_markers_and_p3_figures
     assert!(stop <= summary.success, "p3 cannot stop more episodes in success than succeeded");
 }
 
-const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\nl3_target_sectors = 4\nshield_margin = 0.03\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\nl3_lidar_sectors = 4\nl3_target_sectors = 4\nshield_margin = 0.03\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\ngamma = 0.98\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn hrl_configs_name_bad_fields() {
-    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range")] {
+    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"), ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"), ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }

@@ -11,7 +11,7 @@
 //!
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
-//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, the target's sectors `[z_far (+ K3)]` | goal `(x, y) · goal_range` |
+//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors `[z_far (+ L3) (+ K3)]` | goal `(x, y) · goal_range` |
 //! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
@@ -24,6 +24,10 @@
 //! `l3_target_sectors = K3` does the same for L3 over `l3_target_range` (the far grid's
 //! 10 m by default), after the far latent: that latent draws the target as a blob (target
 //! precision 0.044), and in mazes 17 % of the targets within 5 m of the start were missed.
+//! `l3_lidar_sectors = L3` gives L3 the scan's nearest return per sector (over
+//! `l3_lidar_range`) before those: in mazes the flat agent, which sees lidar sectors beside
+//! the far latent, wins 0.47 of targets 20 m away or more where L3 on the latent alone wins
+//! 0.37, choosing goals in corridors it sees vaguely (far-grid occupied IoU about 0.25).
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
@@ -178,6 +182,14 @@ pub struct HrlSettings {
     /// m; the far grid's extent by default.
     #[serde(default = "default_l3_target_range")]
     pub l3_target_range: f32,
+    /// Beyond the paper: L3 also sees the nearest return of the scan in each of this many
+    /// sectors, cut to `l3_lidar_range`, between the far latent and the target's sectors; 0
+    /// (the paper's design, and runs from before this field) for none.
+    #[serde(default)]
+    pub l3_lidar_sectors: usize,
+    /// m.
+    #[serde(default = "default_lidar_range")]
+    pub l3_lidar_range: f32,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -213,6 +225,12 @@ pub struct LayerSettings {
     /// Hindsight transitions stop once the running mean reward per transition of this layer
     /// passes this level (the paper's stabiliser); leave out to keep them for the whole run.
     pub hindsight_until: Option<f32>,
+    /// This layer's discount per action of its own, when not the run's `td3.gamma`: L3 acts
+    /// about every 12 low steps, so 0.95 discounts a target 20 goals (roughly 15 m of maze)
+    /// away by 0.36; leave out (the paper's design, and runs from before this field) for
+    /// `td3.gamma`.
+    #[serde(default)]
+    pub gamma: Option<f32>,
 }
 
 impl LayerSettings {
@@ -224,6 +242,7 @@ impl LayerSettings {
             learning_starts: self.learning_starts,
             buffer_size: self.buffer_size,
             exploration_noise: self.exploration_noise,
+            gamma: self.gamma.unwrap_or(common.gamma),
             ..common.clone()
         }
     }
@@ -262,6 +281,7 @@ impl HrlSettings {
         ensure(self.l2_lidar_range > 0.0, "field `hrl.l2_lidar_range` must be > 0")?;
         ensure(!self.l2_target_sectors || self.l2_lidar_sectors > 0, "field `hrl.l2_target_sectors` needs `hrl.l2_lidar_sectors` >= 1")?;
         ensure(self.l3_target_range > 0.0, "field `hrl.l3_target_range` must be > 0")?;
+        ensure(self.l3_lidar_range > 0.0, "field `hrl.l3_lidar_range` must be > 0")?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -269,6 +289,7 @@ impl HrlSettings {
             ensure(l.buffer_size > 0, &format!("field `hrl.{name}.buffer_size` must be >= 1"))?;
             ensure(l.exploration_noise >= 0.0, &format!("field `hrl.{name}.exploration_noise` must be >= 0"))?;
             ensure((0.0..=1.0).contains(&l.random_action_probability), &format!("field `hrl.{name}.random_action_probability` must be in [0, 1]"))?;
+            ensure(l.gamma.is_none_or(|g| (0.0..=1.0).contains(&g)), &format!("field `hrl.{name}.gamma` must be in [0, 1]"))?;
         }
         let p = &self.p3;
         ensure(p.hidden > 0 && p.batch_size >= 2 && p.update_every > 0 && p.buffer_size > 0, "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive")?;
@@ -521,7 +542,7 @@ impl HrlAgent {
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
             l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_target_sectors, L3_ACT, device, layer_seed(3)),
+            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors, L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
             settings,
@@ -556,12 +577,13 @@ impl HrlAgent {
         })
     }
 
-    /// L3's observation `[R, z_far + l3_target_sectors]` of rows `rows` of `far [N,
+    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors]` of rows `rows` of `far [N,
     /// far_floats]` grids and `ranges`, `hits [N, beams]` scans; its first `z_far` floats
     /// are the far latent, which `p3` sees.
     pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
         latents_then(&self.far, far, far_floats, rows, beams, |scan, out| {
+            out.extend(lidar_sectors(&ranges[scan.clone()], s.l3_lidar_sectors, s.l3_lidar_range));
             out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l3_target_sectors, s.l3_target_range));
         })
     }

@@ -345,7 +345,7 @@ impl HrlTrainer {
         let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
         let h = &cfg.run.hrl;
         let beams = env.obs().beams;
-        for (field, sectors) in [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)] {
+        for (field, sectors) in [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)] {
             anyhow::ensure!(sectors <= beams, "field `{field}` ({sectors}) must not exceed the lidar's {beams} beams");
         }
         let zf = agent.far.latent();
