@@ -577,9 +577,9 @@ impl HrlAgent {
         })
     }
 
-    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors]` of rows `rows` of `far [N,
-    /// far_floats]` grids and `ranges`, `hits [N, beams]` scans; its first `z_far` floats
-    /// are the far latent, which `p3` sees.
+    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors]` of rows `rows`
+    /// of `far [N, far_floats]` grids and `ranges`, `hits [N, beams]` scans; its first
+    /// `z_far` floats are the far latent, which `p3` sees.
     pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
         latents_then(&self.far, far, far_floats, rows, beams, |scan, out| {
