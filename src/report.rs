@@ -44,6 +44,9 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
             if run.hrl.l3_target_sectors > 0 {
                 parts.push(format!("L3 sees the target's returns in {} sectors", run.hrl.l3_target_sectors));
             }
+            if run.hrl.l3_trail > 0 {
+                parts.push(format!("L3 sees where it issued its last {} goals", run.hrl.l3_trail));
+            }
             for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
                 if let Some(g) = layer.gamma {
                     parts.push(format!("{name} discounts by {g}"));

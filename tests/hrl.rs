@@ -212,6 +212,39 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
 }
 
 #[test]
+fn l3_sees_where_it_issued_its_last_goals_from_where_the_robot_now_stands() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl3_trail = 3\ngoal_range = 2.0\n", "t").unwrap();
+    let (s, agent) = (&cfg.run.hrl, untrained_agent(&cfg));
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap();
+    let obs = env.reset(3).unwrap().clone();
+    let (zf, d3) = (agent.far.latent(), agent.far.latent() + 2 * 3);
+    let mut layers = vec![EnvLayers::default()];
+    let mut actions = vec![Action::default()];
+    let trail = |issued: &hrlnav::agent::hrl::Issued| issued.l3_obs[zf..d3].to_vec();
+    // The first goal of an episode: every place is the start, where the robot stands.
+    let first = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    assert_eq!(first.l3_obs.len(), d3);
+    assert_eq!(trail(&first), vec![0.0; 6]);
+    // The robot drives 1 m ahead and turns left by 90°, then L3 acts again: the place of the
+    // first goal lies 1 m away on its left (+y), over goal_range 2 m.
+    layers[0].advance([1.0, 0.0, std::f32::consts::FRAC_PI_2], false, s);
+    layers[0].need_goal = true;
+    let second = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    let seen = trail(&second);
+    assert!(seen[0].abs() < 1e-6 && (seen[1] - 0.5).abs() < 1e-6, "{seen:?}");
+    assert_eq!(seen[0..2], seen[2..4]);
+    assert_eq!(seen[2..4], seen[4..6]);
+    // One more metre ahead: the newest place is 1 m behind, the older ones 1.4 m away.
+    layers[0].advance([1.0, 0.0, 0.0], false, s);
+    layers[0].need_goal = true;
+    let seen = trail(&agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions));
+    let places: Vec<f32> = seen.chunks(2).map(|p| Vec2::new(p[0], p[1]).length() * 2.0).collect();
+    assert!((places[0] - 1.0).abs() < 1e-5 && (places[1] - 2f32.sqrt()).abs() < 1e-5 && (places[2] - 2f32.sqrt()).abs() < 1e-5, "{places:?}");
+    // A new episode forgets the trail.
+    assert_eq!(EnvLayers::default().trail_obs(3, 2.0).collect::<Vec<_>>(), vec![0.0; 6]);
+}
+
+#[test]
 fn a_layers_own_gamma_replaces_td3_gamma_for_that_layer_only() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl.l3]\ngamma = 0.98\n", "t").unwrap();
     let agent = untrained_agent(&cfg);
@@ -285,7 +318,7 @@ const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_siz
 
 #[test]
 fn hrl_configs_name_bad_fields() {
-    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"), ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"), ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma")] {
+    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"), ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"), ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"), ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }

@@ -11,7 +11,7 @@
 //!
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
-//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors `[z_far (+ L3) (+ K3)]` | goal `(x, y) · goal_range` |
+//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors, the trail `[z_far (+ L3) (+ K3) (+ 2T)]` | goal `(x, y) · goal_range` |
 //! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
@@ -28,6 +28,13 @@
 //! `l3_lidar_range`) before those: in mazes the flat agent, which sees lidar sectors beside
 //! the far latent, wins 0.47 of targets 20 m away or more where L3 on the latent alone wins
 //! 0.37, choosing goals in corridors it sees vaguely (far-grid occupied IoU about 0.25).
+//!
+//! `l3_trail = T` gives L3, last, a memory the paper's agent lacks: where it issued its
+//! last `T` goals, seen from the current base frame (the episode's start standing in for
+//! goals not yet issued). Without one, L3 maps a junction to the same goal each time it
+//! comes back to it: in mazes the flat agent, which sees its last action, wins 0.47 of
+//! targets 20 m away or more where the hierarchy wins 0.37, and the hierarchy's timeouts
+//! drive 86 m for a 20 m shortest path.
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
@@ -137,6 +144,8 @@ pub const L2_ACT: usize = 3;
 pub const L3_ACT: usize = 2;
 /// L2's observation besides the near latent: `prog2 / goal_range`.
 pub const L2_EXTRA: usize = 2;
+/// The longest trail of goal origins L3 may see (`hrl.l3_trail`).
+pub const MAX_L3_TRAIL: usize = 16;
 
 /// `[hrl]`: the hierarchy's settings; defaults in `configs/train.toml` (PAPER.md's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -190,6 +199,11 @@ pub struct HrlSettings {
     /// m.
     #[serde(default = "default_lidar_range")]
     pub l3_lidar_range: f32,
+    /// Beyond the paper: L3 also sees, last, where it issued its last this many goals (at
+    /// most [`MAX_L3_TRAIL`]), in the current base frame over `goal_range`; 0 (the paper's
+    /// design, and runs from before this field) for none.
+    #[serde(default)]
+    pub l3_trail: usize,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -282,6 +296,7 @@ impl HrlSettings {
         ensure(!self.l2_target_sectors || self.l2_lidar_sectors > 0, "field `hrl.l2_target_sectors` needs `hrl.l2_lidar_sectors` >= 1")?;
         ensure(self.l3_target_range > 0.0, "field `hrl.l3_target_range` must be > 0")?;
         ensure(self.l3_lidar_range > 0.0, "field `hrl.l3_lidar_range` must be > 0")?;
+        ensure(self.l3_trail <= MAX_L3_TRAIL, &format!("field `hrl.l3_trail` must be at most {MAX_L3_TRAIL}"))?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -348,8 +363,11 @@ pub struct EnvLayers {
     pub steps_used: u32,
     /// `prog2` when the subgoal was issued (the start of L2's `r_prog`).
     pub prog2_at_subgoal: Vec2,
-    /// Motion since the episode started, for pictures.
+    /// Motion since the episode started, for pictures and L3's trail.
     pub episode_motion: Motion,
+    /// Where L3 issued its last goals, newest first, in the base frame at the episode's
+    /// start (whose origin fills the places of goals not yet issued).
+    pub trail: [Vec2; MAX_L3_TRAIL],
     pub goal_testing: bool,
     pub sub_testing: bool,
     pub need_goal: bool,
@@ -368,6 +386,7 @@ impl Default for EnvLayers {
             steps_used: 0,
             prog2_at_subgoal: Vec2::ZERO,
             episode_motion: Motion::default(),
+            trail: [Vec2::ZERO; MAX_L3_TRAIL],
             goal_testing: false,
             sub_testing: false,
             need_goal: true,
@@ -410,6 +429,21 @@ impl EnvLayers {
         self.need_sub = sub_end;
         self.need_goal = goal_end;
         Advance { prog1_before, prog1_after, prog2, d1, d2, sub_end, goal_end }
+    }
+
+    /// L3's trail: its first `len` places seen from the current base frame, over `scale` m,
+    /// `[x, y]` each.
+    pub fn trail_obs(&self, len: usize, scale: f32) -> impl Iterator<Item = f32> + '_ {
+        self.trail[..len].iter().flat_map(move |&p| {
+            let seen = in_current_frame(p, self.episode_motion) / scale;
+            [seen.x, seen.y]
+        })
+    }
+
+    /// L3 issues a goal here: the trail's newest place.
+    fn remember_goal_origin(&mut self) {
+        self.trail.rotate_right(1);
+        self.trail[0] = self.episode_motion.translation;
     }
 }
 
@@ -501,15 +535,15 @@ pub struct Issued {
 }
 
 /// Per row of `rows`: its grid of `grids [N, grid_floats]` through `encoder` (the rows
-/// encoded together), then what `scan_part` appends for that env's beams `i·beams ..
-/// (i+1)·beams` of the scans. The layers' observations are built this way.
-fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: &[usize], beams: usize, mut scan_part: impl FnMut(std::ops::Range<usize>, &mut Vec<f32>)) -> Vec<f32> {
+/// encoded together), then what `rest` appends for that env `i`. The layers' observations
+/// are built this way.
+fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: &[usize], mut rest: impl FnMut(usize, &mut Vec<f32>)) -> Vec<f32> {
     let z = encoder.latent();
     let latents = if rows.is_empty() { Vec::new() } else { encoder.encode(&gather(grids, grid_floats, rows)) };
     let mut out = Vec::with_capacity(latents.len());
     for (k, &i) in rows.iter().enumerate() {
         out.extend_from_slice(&latents[k * z..(k + 1) * z]);
-        scan_part(i * beams..(i + 1) * beams, &mut out);
+        rest(i, &mut out);
     }
     out
 }
@@ -542,7 +576,7 @@ impl HrlAgent {
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
             l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors, L3_ACT, device, layer_seed(3)),
+            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors + 2 * settings.l3_trail, L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
             settings,
@@ -569,7 +603,8 @@ impl HrlAgent {
     /// `ranges`, `hits [N, beams]` scans.
     pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
-        latents_then(&self.near, near, near_floats, rows, beams, |scan, out| {
+        latents_then(&self.near, near, near_floats, rows, |i, out| {
+            let scan = i * beams..(i + 1) * beams;
             out.extend(lidar_sectors(&ranges[scan.clone()], s.l2_lidar_sectors, s.l2_lidar_range));
             if s.l2_target_sectors {
                 out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l2_lidar_sectors, s.l2_lidar_range));
@@ -577,14 +612,16 @@ impl HrlAgent {
         })
     }
 
-    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors]` of rows `rows`
-    /// of `far [N, far_floats]` grids and `ranges`, `hits [N, beams]` scans; its first
-    /// `z_far` floats are the far latent, which `p3` sees.
-    pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
+    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors + 2·l3_trail]` of
+    /// rows `rows` of `far [N, far_floats]` grids, `ranges`, `hits [N, beams]` scans and
+    /// `layers [N]`' trails; its first `z_far` floats are the far latent, which `p3` sees.
+    pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, layers: &[EnvLayers], rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
-        latents_then(&self.far, far, far_floats, rows, beams, |scan, out| {
+        latents_then(&self.far, far, far_floats, rows, |i, out| {
+            let scan = i * beams..(i + 1) * beams;
             out.extend(lidar_sectors(&ranges[scan.clone()], s.l3_lidar_sectors, s.l3_lidar_range));
             out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l3_target_sectors, s.l3_target_range));
+            out.extend(layers[i].trail_obs(s.l3_trail, s.goal_range));
         })
     }
 
@@ -595,15 +632,16 @@ impl HrlAgent {
         let s = &self.settings;
         let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
         if !out.goal_rows.is_empty() {
-            out.l3_obs = self.l3_obs(&obs.far, obs.far_floats, &obs.ranges, &obs.hits, obs.beams, &out.goal_rows);
+            out.l3_obs = self.l3_obs(&obs.far, obs.far_floats, &obs.ranges, &obs.hits, obs.beams, layers, &out.goal_rows);
             out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
             self.l3.act(&out.l3_obs, &mut out.l3_action);
             for (k, &i) in out.goal_rows.iter().enumerate() {
                 let a = &mut out.l3_action[k * L3_ACT..(k + 1) * L3_ACT];
                 explore.perturb(Layer::L3, a);
                 let e = &mut layers[i];
+                e.remember_goal_origin();
                 // A new goal: fresh budgets, and L2 acts next.
-                *e = EnvLayers { goal: s.goal(a), goal_testing: explore.test(Layer::L3), episode_motion: e.episode_motion, need_goal: false, ..EnvLayers::default() };
+                *e = EnvLayers { goal: s.goal(a), goal_testing: explore.test(Layer::L3), episode_motion: e.episode_motion, trail: e.trail, need_goal: false, ..EnvLayers::default() };
             }
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();

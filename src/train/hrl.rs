@@ -499,7 +499,7 @@ impl HrlTrainer {
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
         let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
-        let l3_next = self.agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, &goal_rows);
+        let l3_next = self.agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, &self.layers, &goal_rows);
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
         let zs = self.agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {
