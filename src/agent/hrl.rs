@@ -32,9 +32,9 @@
 //! `l3_trail = T` gives L3, last, a memory the paper's agent lacks: where it issued its
 //! last `T` goals, seen from the current base frame (the episode's start standing in for
 //! goals not yet issued). Without one, L3 maps a junction to the same goal each time it
-//! comes back to it: in mazes the flat agent, which sees its last action, wins 0.47 of
-//! targets 20 m away or more where the hierarchy wins 0.37, and the hierarchy's timeouts
-//! drive 86 m for a 20 m shortest path.
+//! comes back to it, and in mazes its timeouts drove 86 m for a 20 m shortest path; with
+//! `T = 8`, mazes success rose from 0.530 to 0.587 and 0.548 (two seeds, 1000 trials),
+//! targets 20 m away or more from 0.366 to 0.410 and 0.386.
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
