@@ -47,6 +47,9 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
             if run.hrl.l3_trail > 0 {
                 parts.push(format!("L3 sees where it issued its last {} goals", run.hrl.l3_trail));
             }
+            if run.hrl.l3_visits > 0 {
+                parts.push(format!("L3 sees a {v} × {v} map of where it issued goals ({} m cells)", run.hrl.l3_visit_cell, v = run.hrl.l3_visits));
+            }
             for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
                 if let Some(g) = layer.gamma {
                     parts.push(format!("{name} discounts by {g}"));

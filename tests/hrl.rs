@@ -245,6 +245,37 @@ fn l3_sees_where_it_issued_its_last_goals_from_where_the_robot_now_stands() {
 }
 
 #[test]
+fn l3_maps_where_it_issued_goals_this_episode_around_where_the_robot_now_stands() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl3_visits = 3\nl3_visit_cell = 1.0\n", "t").unwrap();
+    let (s, agent) = (&cfg.run.hrl, untrained_agent(&cfg));
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap();
+    let obs = env.reset(3).unwrap().clone();
+    let zf = agent.far.latent();
+    let mut layers = vec![EnvLayers::default()];
+    let mut actions = vec![Action::default()];
+    let mut visits_after = |layers: &mut Vec<EnvLayers>, odometry: Option<[f32; 3]>| {
+        if let Some(odometry) = odometry {
+            layers[0].advance(odometry, false, s);
+            layers[0].need_goal = true;
+        }
+        let issued = agent.act(layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+        assert_eq!(issued.l3_obs.len(), zf + 9);
+        issued.l3_obs[zf..].to_vec()
+    };
+    // L3 sees the places of the goals issued before this one: none at the episode's start.
+    assert_eq!(visits_after(&mut layers, None), [0.0; 9]);
+    // 1 m ahead and a 90° turn left: the first origin is now 1 m on the left (row 1, column 2).
+    assert_eq!(visits_after(&mut layers, Some([1.0, 0.0, std::f32::consts::FRAC_PI_2])), [0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]);
+    // Goals from where the robot stands: the centre cell passed once, then twice.
+    assert_eq!(visits_after(&mut layers, Some([0.0, 0.0, 0.0])), [0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.0, 0.0, 0.0]);
+    assert_eq!(visits_after(&mut layers, Some([0.0, 0.0, 0.0])), [0.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.0, 0.0, 0.0]);
+    // 3 m further ahead every origin lies 3 m behind, off the map.
+    assert_eq!(visits_after(&mut layers, Some([3.0, 0.0, 0.0])), [0.0; 9]);
+    // A new episode forgets them.
+    assert_eq!(EnvLayers::default().visits_obs(3, 1.0), vec![0.0; 9]);
+}
+
+#[test]
 fn a_layers_own_gamma_replaces_td3_gamma_for_that_layer_only() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl.l3]\ngamma = 0.98\n", "t").unwrap();
     let agent = untrained_agent(&cfg);
@@ -318,7 +349,7 @@ const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_siz
 
 #[test]
 fn hrl_configs_name_bad_fields() {
-    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"), ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"), ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"), ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail")] {
+    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"), ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"), ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"), ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail"), ("agent = \"hrl\"\n[hrl]\nl3_visits = 4\n", "hrl.l3_visits"), ("agent = \"hrl\"\n[hrl]\nl3_visit_cell = 0.0\n", "hrl.l3_visit_cell")] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }

@@ -11,7 +11,7 @@
 //!
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
-//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors, the trail `[z_far (+ L3) (+ K3) (+ 2T)]` | goal `(x, y) · goal_range` |
+//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors, the trail, the visits `[z_far (+ L3) (+ K3) (+ 2T) (+ V²)]` | goal `(x, y) · goal_range` |
 //! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
@@ -34,7 +34,9 @@
 //! goals not yet issued). Without one, L3 maps a junction to the same goal each time it
 //! comes back to it, and in mazes its timeouts drove 86 m for a 20 m shortest path; with
 //! `T = 8`, mazes success rose from 0.530 to 0.587 and 0.548 (two seeds, 1000 trials),
-//! targets 20 m away or more from 0.366 to 0.410 and 0.386.
+//! targets 20 m away or more from 0.366 to 0.410 and 0.386. `l3_visits = V` gives it, after
+//! that, the whole episode's goal origins as counts in a `V × V` map around the robot, for
+//! branches explored longer ago than the trail reaches.
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
@@ -146,6 +148,11 @@ pub const L3_ACT: usize = 2;
 pub const L2_EXTRA: usize = 2;
 /// The longest trail of goal origins L3 may see (`hrl.l3_trail`).
 pub const MAX_L3_TRAIL: usize = 16;
+/// Goal origins an env remembers per episode for L3's map of visits (`hrl.l3_visits`); the
+/// oldest are forgotten past this (an episode of 1000 steps issues about 150 goals).
+pub const MAX_GOAL_ORIGINS: usize = 256;
+/// The widest map of visits L3 may see, cells per side (`hrl.l3_visits`).
+pub const MAX_L3_VISITS: usize = 15;
 
 /// `[hrl]`: the hierarchy's settings; defaults in `configs/train.toml` (PAPER.md's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -204,6 +211,15 @@ pub struct HrlSettings {
     /// design, and runs from before this field) for none.
     #[serde(default)]
     pub l3_trail: usize,
+    /// Beyond the paper: L3 also sees, last, a map of where it has issued goals this episode,
+    /// `l3_visits` × `l3_visits` cells (odd, at most [`MAX_L3_VISITS`]) of `l3_visit_cell` m
+    /// centred on the robot in its current base frame; 0 (the paper's design, and runs from
+    /// before this field) for none.
+    #[serde(default)]
+    pub l3_visits: usize,
+    /// m.
+    #[serde(default = "default_l3_visit_cell")]
+    pub l3_visit_cell: f32,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -218,6 +234,11 @@ pub struct HrlSettings {
 /// The far grid's extent in `configs/default.toml`, m: L3 sees the target as far as its grid.
 fn default_l3_target_range() -> f32 {
     10.0
+}
+
+/// A goal's reach (`goal_range`'s default), m: one cell per goal a straight path issues.
+fn default_l3_visit_cell() -> f32 {
+    1.0
 }
 
 /// One layer's learner and exploration, over the run's `[td3]` section.
@@ -297,6 +318,8 @@ impl HrlSettings {
         ensure(self.l3_target_range > 0.0, "field `hrl.l3_target_range` must be > 0")?;
         ensure(self.l3_lidar_range > 0.0, "field `hrl.l3_lidar_range` must be > 0")?;
         ensure(self.l3_trail <= MAX_L3_TRAIL, &format!("field `hrl.l3_trail` must be at most {MAX_L3_TRAIL}"))?;
+        ensure(self.l3_visits <= MAX_L3_VISITS && (self.l3_visits == 0 || self.l3_visits % 2 == 1), &format!("field `hrl.l3_visits` must be 0 or odd and at most {MAX_L3_VISITS}"))?;
+        ensure(self.l3_visit_cell > 0.0, "field `hrl.l3_visit_cell` must be > 0")?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -367,7 +390,9 @@ pub struct EnvLayers {
     pub episode_motion: Motion,
     /// Where L3 issued its last goals, newest first, in the base frame at the episode's
     /// start (whose origin fills the places of goals not yet issued).
-    pub trail: [Vec2; MAX_L3_TRAIL],
+    pub trail: [Vec2; MAX_GOAL_ORIGINS],
+    /// Goals L3 has issued this episode.
+    pub goals_issued: u32,
     pub goal_testing: bool,
     pub sub_testing: bool,
     pub need_goal: bool,
@@ -386,7 +411,8 @@ impl Default for EnvLayers {
             steps_used: 0,
             prog2_at_subgoal: Vec2::ZERO,
             episode_motion: Motion::default(),
-            trail: [Vec2::ZERO; MAX_L3_TRAIL],
+            trail: [Vec2::ZERO; MAX_GOAL_ORIGINS],
+            goals_issued: 0,
             goal_testing: false,
             sub_testing: false,
             need_goal: true,
@@ -440,10 +466,29 @@ impl EnvLayers {
         })
     }
 
+    /// L3's map of visits: how many of the goals issued this episode were issued in each of
+    /// `side` × `side` cells of `cell` m centred on the robot, in its current base frame
+    /// (row `a`, column `b` centred at `((a − side/2)·cell, (b − side/2)·cell)`, rows
+    /// outer), as `min(count, 2) / 2`: once passed, or passed again (a branch explored to its
+    /// end and left).
+    pub fn visits_obs(&self, side: usize, cell: f32) -> Vec<f32> {
+        let mut counts = vec![0u32; side * side];
+        let half = (side / 2) as f32;
+        let remembered = (self.goals_issued as usize).min(MAX_GOAL_ORIGINS);
+        for &p in &self.trail[..remembered] {
+            let seen = in_current_frame(p, self.episode_motion) / cell + Vec2::splat(half + 0.5);
+            if seen.min_element() >= 0.0 && seen.max_element() < side as f32 {
+                counts[seen.x as usize * side + seen.y as usize] += 1;
+            }
+        }
+        counts.iter().map(|&c| c.min(2) as f32 / 2.0).collect()
+    }
+
     /// L3 issues a goal here: the trail's newest place.
     fn remember_goal_origin(&mut self) {
         self.trail.rotate_right(1);
         self.trail[0] = self.episode_motion.translation;
+        self.goals_issued += 1;
     }
 }
 
@@ -576,7 +621,7 @@ impl HrlAgent {
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
             l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors + 2 * settings.l3_trail, L3_ACT, device, layer_seed(3)),
+            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors + 2 * settings.l3_trail + settings.l3_visits.pow(2), L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
             settings,
@@ -612,9 +657,10 @@ impl HrlAgent {
         })
     }
 
-    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors + 2·l3_trail]` of
-    /// rows `rows` of `far [N, far_floats]` grids, `ranges`, `hits [N, beams]` scans and
-    /// `layers [N]`' trails; its first `z_far` floats are the far latent, which `p3` sees.
+    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors + 2·l3_trail +
+    /// l3_visits²]` of rows `rows` of `far [N, far_floats]` grids, `ranges`, `hits [N, beams]`
+    /// scans and `layers [N]`' goal origins; its first `z_far` floats are the far latent,
+    /// which `p3` sees.
     pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, layers: &[EnvLayers], rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
         latents_then(&self.far, far, far_floats, rows, |i, out| {
@@ -622,6 +668,9 @@ impl HrlAgent {
             out.extend(lidar_sectors(&ranges[scan.clone()], s.l3_lidar_sectors, s.l3_lidar_range));
             out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l3_target_sectors, s.l3_target_range));
             out.extend(layers[i].trail_obs(s.l3_trail, s.goal_range));
+            if s.l3_visits > 0 {
+                out.extend(layers[i].visits_obs(s.l3_visits, s.l3_visit_cell));
+            }
         })
     }
 
@@ -641,7 +690,7 @@ impl HrlAgent {
                 let e = &mut layers[i];
                 e.remember_goal_origin();
                 // A new goal: fresh budgets, and L2 acts next.
-                *e = EnvLayers { goal: s.goal(a), goal_testing: explore.test(Layer::L3), episode_motion: e.episode_motion, trail: e.trail, need_goal: false, ..EnvLayers::default() };
+                *e = EnvLayers { goal: s.goal(a), goal_testing: explore.test(Layer::L3), episode_motion: e.episode_motion, trail: e.trail, goals_issued: e.goals_issued, need_goal: false, ..EnvLayers::default() };
             }
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
