@@ -36,7 +36,8 @@
 //! `T = 8`, mazes success rose from 0.530 to 0.587 and 0.548 (two seeds, 1000 trials),
 //! targets 20 m away or more from 0.366 to 0.410 and 0.386. `l3_visits = V` gives it, after
 //! that, the whole episode's goal origins as counts in a `V × V` map around the robot, for
-//! branches explored longer ago than the trail reaches.
+//! branches explored longer ago than the trail reaches; in mazes, `V = 9` beside `T = 8`
+//! scored 0.462 / 0.289 against the trail alone's 0.587 / 0.354 (one seed, 1000 trials).
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
