@@ -211,33 +211,51 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     assert_eq!(issued.l1_obs.len(), 5 * 3);
 }
 
+/// One rooms env, an untrained hierarchy with `hrl` added to its `[hrl]` section, and L3
+/// made to issue a goal after each odometry step the robot is said to have taken.
+struct GoalsInOneEnv {
+    cfg: RunConfig,
+    agent: HrlAgent,
+    obs: hrlnav::sim::sensor::Observations,
+    layers: Vec<EnvLayers>,
+    actions: Vec<Action>,
+}
+
+impl GoalsInOneEnv {
+    fn new(hrl: &str) -> Self {
+        let cfg = RunConfig::from_toml_str(&format!("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\n{hrl}"), "t").unwrap();
+        let agent = untrained_agent(&cfg);
+        let obs = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap().reset(3).unwrap().clone();
+        Self { cfg, agent, obs, layers: vec![EnvLayers::default()], actions: vec![Action::default()] }
+    }
+
+    /// L3's observation `[1, obs_dim]` for the goal it issues after the robot followed
+    /// `odometry` (none: the episode's first goal).
+    fn l3_obs_after(&mut self, odometry: Option<[f32; 3]>) -> Vec<f32> {
+        if let Some(odometry) = odometry {
+            self.layers[0].advance(odometry, false, &self.cfg.run.hrl);
+            self.layers[0].need_goal = true;
+        }
+        self.agent.act(&mut self.layers, &self.obs, &mut hrlnav::agent::hrl::Deterministic, &mut self.actions).l3_obs
+    }
+}
+
 #[test]
 fn l3_sees_where_it_issued_its_last_goals_from_where_the_robot_now_stands() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl3_trail = 3\ngoal_range = 2.0\n", "t").unwrap();
-    let (s, agent) = (&cfg.run.hrl, untrained_agent(&cfg));
-    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap();
-    let obs = env.reset(3).unwrap().clone();
-    let (zf, d3) = (agent.far.latent(), agent.far.latent() + 2 * 3);
-    let mut layers = vec![EnvLayers::default()];
-    let mut actions = vec![Action::default()];
-    let trail = |issued: &hrlnav::agent::hrl::Issued| issued.l3_obs[zf..d3].to_vec();
+    let mut env = GoalsInOneEnv::new("l3_trail = 3\ngoal_range = 2.0\n");
+    let (zf, d3) = (env.agent.far.latent(), env.agent.far.latent() + 2 * 3);
     // The first goal of an episode: every place is the start, where the robot stands.
-    let first = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
-    assert_eq!(first.l3_obs.len(), d3);
-    assert_eq!(trail(&first), vec![0.0; 6]);
+    let first = env.l3_obs_after(None);
+    assert_eq!(first.len(), d3);
+    assert_eq!(first[zf..d3], [0.0; 6]);
     // The robot drives 1 m ahead and turns left by 90°, then L3 acts again: the place of the
     // first goal lies 1 m away on its left (+y), over goal_range 2 m.
-    layers[0].advance([1.0, 0.0, std::f32::consts::FRAC_PI_2], false, s);
-    layers[0].need_goal = true;
-    let second = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
-    let seen = trail(&second);
+    let seen = env.l3_obs_after(Some([1.0, 0.0, std::f32::consts::FRAC_PI_2]))[zf..d3].to_vec();
     assert!(seen[0].abs() < 1e-6 && (seen[1] - 0.5).abs() < 1e-6, "{seen:?}");
     assert_eq!(seen[0..2], seen[2..4]);
     assert_eq!(seen[2..4], seen[4..6]);
     // One more metre ahead: the newest place is 1 m behind, the older ones 1.4 m away.
-    layers[0].advance([1.0, 0.0, 0.0], false, s);
-    layers[0].need_goal = true;
-    let seen = trail(&agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions));
+    let seen = env.l3_obs_after(Some([1.0, 0.0, 0.0]))[zf..d3].to_vec();
     let places: Vec<f32> = seen.chunks(2).map(|p| Vec2::new(p[0], p[1]).length() * 2.0).collect();
     assert!((places[0] - 1.0).abs() < 1e-5 && (places[1] - 2f32.sqrt()).abs() < 1e-5 && (places[2] - 2f32.sqrt()).abs() < 1e-5, "{places:?}");
     // A new episode forgets the trail.
@@ -246,31 +264,22 @@ fn l3_sees_where_it_issued_its_last_goals_from_where_the_robot_now_stands() {
 
 #[test]
 fn l3_maps_where_it_issued_goals_this_episode_around_where_the_robot_now_stands() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl3_visits = 3\nl3_visit_cell = 1.0\n", "t").unwrap();
-    let (s, agent) = (&cfg.run.hrl, untrained_agent(&cfg));
-    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap();
-    let obs = env.reset(3).unwrap().clone();
-    let zf = agent.far.latent();
-    let mut layers = vec![EnvLayers::default()];
-    let mut actions = vec![Action::default()];
-    let mut visits_after = |layers: &mut Vec<EnvLayers>, odometry: Option<[f32; 3]>| {
-        if let Some(odometry) = odometry {
-            layers[0].advance(odometry, false, s);
-            layers[0].need_goal = true;
-        }
-        let issued = agent.act(layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
-        assert_eq!(issued.l3_obs.len(), zf + 9);
-        issued.l3_obs[zf..].to_vec()
+    let mut env = GoalsInOneEnv::new("l3_visits = 3\nl3_visit_cell = 1.0\n");
+    let zf = env.agent.far.latent();
+    let mut visits_after = |odometry: Option<[f32; 3]>| {
+        let l3_obs = env.l3_obs_after(odometry);
+        assert_eq!(l3_obs.len(), zf + 9);
+        l3_obs[zf..].to_vec()
     };
     // L3 sees the places of the goals issued before this one: none at the episode's start.
-    assert_eq!(visits_after(&mut layers, None), [0.0; 9]);
+    assert_eq!(visits_after(None), [0.0; 9]);
     // 1 m ahead and a 90° turn left: the first origin is now 1 m on the left (row 1, column 2).
-    assert_eq!(visits_after(&mut layers, Some([1.0, 0.0, std::f32::consts::FRAC_PI_2])), [0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]);
+    assert_eq!(visits_after(Some([1.0, 0.0, std::f32::consts::FRAC_PI_2])), [0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]);
     // Goals from where the robot stands: the centre cell passed once, then twice.
-    assert_eq!(visits_after(&mut layers, Some([0.0, 0.0, 0.0])), [0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.0, 0.0, 0.0]);
-    assert_eq!(visits_after(&mut layers, Some([0.0, 0.0, 0.0])), [0.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.0, 0.0, 0.0]);
+    assert_eq!(visits_after(Some([0.0, 0.0, 0.0])), [0.0, 0.0, 0.0, 0.0, 0.5, 0.5, 0.0, 0.0, 0.0]);
+    assert_eq!(visits_after(Some([0.0, 0.0, 0.0])), [0.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.0, 0.0, 0.0]);
     // 3 m further ahead every origin lies 3 m behind, off the map.
-    assert_eq!(visits_after(&mut layers, Some([3.0, 0.0, 0.0])), [0.0; 9]);
+    assert_eq!(visits_after(Some([3.0, 0.0, 0.0])), [0.0; 9]);
     // A new episode forgets them.
     assert_eq!(EnvLayers::default().visits_obs(3, 1.0), vec![0.0; 9]);
 }

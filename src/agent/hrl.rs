@@ -149,8 +149,9 @@ pub const L3_ACT: usize = 2;
 pub const L2_EXTRA: usize = 2;
 /// The longest trail of goal origins L3 may see (`hrl.l3_trail`).
 pub const MAX_L3_TRAIL: usize = 16;
-/// Goal origins an env remembers per episode for L3's map of visits (`hrl.l3_visits`); the
-/// oldest are forgotten past this (an episode of 1000 steps issues about 150 goals).
+/// Goal origins an env remembers per episode, for L3's trail (the newest `hrl.l3_trail`) and
+/// map of visits (`hrl.l3_visits`); the oldest are forgotten past this (an episode of 1000
+/// steps issues about 150 goals).
 pub const MAX_GOAL_ORIGINS: usize = 256;
 /// The widest map of visits L3 may see, cells per side (`hrl.l3_visits`).
 pub const MAX_L3_VISITS: usize = 15;
@@ -389,8 +390,8 @@ pub struct EnvLayers {
     pub prog2_at_subgoal: Vec2,
     /// Motion since the episode started, for pictures and L3's trail.
     pub episode_motion: Motion,
-    /// Where L3 issued its last goals, newest first, in the base frame at the episode's
-    /// start (whose origin fills the places of goals not yet issued).
+    /// Where L3 issued its last [`MAX_GOAL_ORIGINS`] goals, newest first, in the base frame
+    /// at the episode's start (whose origin fills the places of goals not yet issued).
     pub trail: [Vec2; MAX_GOAL_ORIGINS],
     /// Goals L3 has issued this episode.
     pub goals_issued: u32,
