@@ -59,6 +59,9 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
         AgentKind::Flat if run.flat.lidar_sectors > 0 => parts.push(format!("sees {} lidar sectors", run.flat.lidar_sectors)),
         _ => {}
     }
+    if !run.train.collisions_end_episodes {
+        parts.push("collisions did not end training episodes".into());
+    }
     match (run.shield_margin(), deployed) {
         (Some(m), _) => parts.push(format!("safety filter ({:.0} cm)", m * 100.0)),
         (None, Some(m)) => parts.push(format!("safety filter at evaluation only ({:.0} cm)", m * 100.0)),

@@ -369,6 +369,26 @@ fn hrl_configs_name_bad_fields() {
 }
 
 #[test]
+fn a_hierarchy_trained_with_collisions_that_do_not_end_episodes_ends_them_only_on_target_or_time() {
+    let dir = common::scratch("hrl", "bump");
+    let config = TINY.replace("kind = \"rooms\"", "kind = \"mazes\"").replace("[train]\n", "[train]\ncollisions_end_episodes = false\n").replace("shield_margin = 0.03\n", "") + "[episode]\nmax_steps_mazes = 100\n";
+    std::fs::write(dir.join("bump.toml"), config).unwrap();
+    let run = dir.join("run");
+    let out = common::hrlnav(&["train", "--config", dir.join("bump.toml").to_str().unwrap(), "--out", run.to_str().unwrap(), "--steps", "1600", "--threads", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|&c| c == name).unwrap();
+    let rows: Vec<Vec<f64>> = metrics.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        // Every env ends an episode of 100 steps in each row of 400.
+        assert!((r[col("success_rate")] + r[col("timeout_rate")] - 1.0).abs() < 1e-3, "{r:?}");
+    }
+    assert!(rows.iter().any(|r| r[col("collision_rate")] > 0.0), "untrained layers in mazes must hit walls: {metrics}");
+}
+
+#[test]
 fn a_hierarchy_run_killed_with_sigkill_resumes_and_is_evaluated() {
     let dir = common::scratch("hrl", "kill");
     let run = common::kill_and_resume(&dir, TINY, 3200, &["checkpoint.bpk", "policy.bpk", "encoder.bpk", "encoder-near.bpk", "curves.png"]);

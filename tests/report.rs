@@ -47,6 +47,8 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_lidar_sectors = 16\nl3_target_sectors = 16\n[hrl.l3]\ngamma = 0.98\n"), "L3 sees 16 lidar sectors; L3 sees the target's returns in 16 sectors; L3 discounts by 0.98");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\n"), "L3 sees where it issued its last 8 goals");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_visits = 7\n"), "L3 sees where it issued its last 8 goals; L3 sees a 7 × 7 map of where it issued goals (1 m cells)");
+    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\n[train]\ncollisions_end_episodes = false\n"), "L3 sees where it issued its last 8 goals; collisions did not end training episodes");
+    assert_eq!(design("agent = \"flat\"\n[train]\ncollisions_end_episodes = false\n"), "collisions did not end training episodes");
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nlidar_sectors = 16\nshield_margin = 0.03\n"), "sees 16 lidar sectors; safety filter (3 cm)");

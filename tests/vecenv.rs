@@ -75,6 +75,45 @@ fn collisions_terminate_with_the_collision_reward_and_autoreset() {
 }
 
 #[test]
+fn collisions_that_do_not_end_episodes_cost_the_collision_reward_and_stop_the_robot() {
+    let mut cfg = Config::default();
+    cfg.episode.max_steps_mazes = 60;
+    let n = 8;
+    let mut env = VecEnv::cpu(&cfg, WorldKind::Mazes, n).unwrap();
+    env.set_collisions_end_episodes(false);
+    env.reset(2).unwrap();
+    let ahead = vec![Action { v: 0.5, omega: 0.0 }; n];
+    let mut collisions = vec![0u32; n];
+    // Envs whose robot drove into the pole: their new episode is not checked.
+    let mut reached_pole = vec![false; n];
+    for step in 1..=60 {
+        let before = env.states().to_vec();
+        let out = env.step(&ahead).unwrap();
+        for i in 0..n {
+            let reached = out.info[i].is_some_and(|info| info.success);
+            assert_eq!(out.terminated[i], reached, "step {step}, env {i}: only the target ends an episode");
+            reached_pole[i] |= reached;
+            if out.collided[i] {
+                collisions[i] += 1;
+                assert_eq!(out.reward[i], cfg.reward.collision);
+                if collisions[i] > 1 && out.info[i].is_none() {
+                    // Pressed against the wall, it stays where the first collision left it
+                    // (states after an episode's end are the next episode's start).
+                    assert!(out.states[i].position().distance(before[i].position()) < 1e-3, "step {step}, env {i}");
+                }
+            }
+            if step == 60 && !reached_pole[i] {
+                let info = out.info[i].expect("truncated");
+                assert!(info.timeout && info.collision && !info.success, "env {i}: {info:?}");
+                assert_eq!(info.return_env, collisions[i] as f32 * cfg.reward.collision);
+            }
+        }
+    }
+    assert!((0..n).all(|i| reached_pole[i] || collisions[i] > 1), "every robot driving straight must hit a wall and stay there: {collisions:?}");
+    assert!(reached_pole.iter().filter(|&&r| r).count() < n / 2, "most robots must meet a wall: {reached_pole:?}");
+}
+
+#[test]
 fn reaching_the_target_pays_the_reach_reward() {
     // Targets within 1.5 m geodesic, and a controller that turns to the target, then drives.
     let mut cfg = Config::default();

@@ -5,6 +5,10 @@
 //! [`EpisodeInfo`], and its row of `obs` already shows the first observation of a new
 //! episode in a new world. Env `i` draws all its worlds from one RNG seeded `seed + i`, so a
 //! run is reproducible bit for bit whatever the number of rayon threads.
+//!
+//! A collision ends the episode (the paper's design), unless a trainer asked otherwise with
+//! [`VecEnv::set_collisions_end_episodes`]: then it costs the collision reward and stops
+//! the robot at the wall, and the episode goes on.
 
 use std::time::{Duration, Instant};
 
@@ -22,8 +26,11 @@ use crate::world::{World, WorldParams, geodesic};
 /// How an episode ended, for learners and metrics.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EpisodeInfo {
-    /// The target was reached without collision within the step limit.
+    /// The target was reached within the step limit (without collision, unless collisions
+    /// do not end episodes).
     pub success: bool,
+    /// The robot collided: the episode's last step, unless collisions do not end episodes,
+    /// where any step of it.
     pub collision: bool,
     /// Truncated by the step limit.
     pub timeout: bool,
@@ -69,6 +76,8 @@ pub struct StepOutput<'a> {
     pub reward: &'a [f32],
     pub terminated: &'a [bool],
     pub truncated: &'a [bool],
+    /// The robot collided in this step (ending its episode, unless collisions do not).
+    pub collided: &'a [bool],
     /// `Some` for the envs whose episode ended in this step.
     pub info: &'a [Option<EpisodeInfo>],
     pub final_obs: &'a FinalObservations,
@@ -87,6 +96,7 @@ struct EpisodeState {
     steps: u32,
     path_length: f32,
     return_env: f32,
+    collided: bool,
 }
 
 pub struct VecEnv {
@@ -106,11 +116,14 @@ pub struct VecEnv {
     reward: Vec<f32>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
+    collided: Vec<bool>,
     info: Vec<Option<EpisodeInfo>>,
     done: Vec<bool>,
     /// Whether failed episodes get their geodesic too (a Dijkstra per episode end, costly
     /// next to the random walker's short episodes).
     geodesic_for_failures: bool,
+    /// Whether a collision ends the episode ([`VecEnv::set_collisions_end_episodes`]).
+    collisions_end_episodes: bool,
     timing: StepTiming,
 }
 
@@ -141,9 +154,11 @@ impl VecEnv {
             reward: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
+            collided: vec![false; n],
             info: vec![None; n],
             done: vec![false; n],
             geodesic_for_failures: false,
+            collisions_end_episodes: true,
             timing: StepTiming::default(),
         })
     }
@@ -200,6 +215,14 @@ impl VecEnv {
         self.geodesic_for_failures = on;
     }
 
+    /// Whether a collision ends the episode (true by default, as in the paper and in every
+    /// evaluation). Off, a trainer's episodes live through collisions, each costing the
+    /// collision reward, so the top layer sees long episodes while its lower layers still
+    /// hit walls.
+    pub fn set_collisions_end_episodes(&mut self, on: bool) {
+        self.collisions_end_episodes = on;
+    }
+
     /// Time spent per phase since the last call.
     pub fn take_timing(&mut self) -> StepTiming {
         std::mem::take(&mut self.timing)
@@ -228,7 +251,7 @@ impl VecEnv {
         anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
         anyhow::ensure!(!self.worlds.is_empty(), "step called before reset");
         let t0 = Instant::now();
-        let (robot, rew, max_steps, noise) = (&self.robot, &self.reward_cfg, self.max_steps, &self.odom_noise);
+        let (robot, rew, max_steps, noise, collisions_end) = (&self.robot, &self.reward_cfg, self.max_steps, &self.odom_noise, self.collisions_end_episodes);
         (
             self.states.par_iter_mut(),
             self.episodes.par_iter_mut(),
@@ -238,12 +261,13 @@ impl VecEnv {
             self.reward.par_iter_mut(),
             self.terminated.par_iter_mut(),
             self.truncated.par_iter_mut(),
+            self.collided.par_iter_mut(),
             self.info.par_iter_mut(),
             self.obs.velocity.par_chunks_mut(2),
             self.obs.odometry.par_chunks_mut(3),
         )
             .into_par_iter()
-            .for_each(|(state, ep, world, rng, &action, reward, term, trunc, info, vel, odom)| {
+            .for_each(|(state, ep, world, rng, &action, reward, term, trunc, collided, info, vel, odom)| {
                 let before = *state;
                 let ev = robot::step(state, action, world, robot);
                 ep.steps += 1;
@@ -256,11 +280,13 @@ impl VecEnv {
                     0.0
                 };
                 ep.return_env += *reward;
-                *term = ev.reached || ev.collided;
+                ep.collided |= ev.collided;
+                *collided = ev.collided;
+                *term = ev.reached || (ev.collided && collisions_end);
                 *trunc = !*term && ep.steps >= max_steps;
                 *info = (*term || *trunc).then_some(EpisodeInfo {
                     success: ev.reached,
-                    collision: ev.collided,
+                    collision: ep.collided,
                     timeout: *trunc,
                     steps: ep.steps,
                     return_env: ep.return_env,
@@ -328,6 +354,7 @@ impl VecEnv {
             reward: &self.reward,
             terminated: &self.terminated,
             truncated: &self.truncated,
+            collided: &self.collided,
             info: &self.info,
             final_obs: &self.final_obs,
         })

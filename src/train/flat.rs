@@ -96,7 +96,8 @@ impl FlatTrainer {
         let encoder = GridEncoder::new(trained, device);
         let t = &cfg.run.train;
         let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
-        let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        let mut env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        env.set_collisions_end_episodes(t.collisions_end_episodes);
         let observer = observer(&cfg)?;
         let obs_dim = observer.dim(encoder.latent());
         let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));

@@ -30,7 +30,9 @@
 //!    (never reached: reaching ends the episode) and learns on balanced batches; each layer makes `updates_per_transition` updates per transition it collected.
 //!
 //! Collision or target ends the episode for all three layers with the terminal flag; a
-//! time-out bootstraps.
+//! time-out bootstraps. With `train.collisions_end_episodes = false` (beyond the paper) a
+//! collision ends only the goal and subgoal under it, its transitions carrying the
+//! collision reward without the terminal flag.
 
 use std::path::Path;
 use std::time::Instant;
@@ -342,7 +344,8 @@ impl HrlTrainer {
         let t = &cfg.run.train;
         let agent = build_agent(&cfg, &encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
         let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
-        let env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        let mut env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
+        env.set_collisions_end_episodes(t.collisions_end_episodes);
         let h = &cfg.run.hrl;
         let beams = env.obs().beams;
         for (field, sectors) in [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)] {
@@ -451,7 +454,7 @@ impl HrlTrainer {
         let ended: Vec<bool> = out.info.iter().map(|i| i.is_some()).collect();
         let odometry: Vec<[f32; 3]> = (0..n).map(|i| last_odometry(&out, i)).collect();
         let infos: Vec<_> = out.info.to_vec();
-        let collided: Vec<bool> = infos.iter().map(|i| i.is_some_and(|i| i.collision)).collect();
+        let collided = out.collided.to_vec();
         // Next observations' grids: the final ones for ended episodes.
         let mut next_far = out.obs.far.clone();
         let mut next_near = out.obs.near.clone();
@@ -481,7 +484,8 @@ impl HrlTrainer {
         let mut adv = Vec::with_capacity(n);
         for i in 0..n {
             let before = self.layers[i].sub_motion;
-            let a = self.layers[i].advance(odometry[i], ended[i], &s);
+            // A collision ends the (sub)goal under it even where the episode goes on.
+            let a = self.layers[i].advance(odometry[i], ended[i] || collided[i], &s);
             let e = self.layers[i];
             // A (sub)goal issued inside its threshold would make r_prog's normalisation explode.
             let reward = r_prog(a.prog1_before, a.prog1_after, e.subgoal.position.length().max(s.subgoal_threshold), a.d1, s.prog_bonus);
@@ -512,7 +516,7 @@ impl HrlTrainer {
             if collided[i] && self.hindsight[1] {
                 // The hindsight action stops at the wall; the subgoal L2 issued, usually
                 // inside it, must carry the collision too, or the actor keeps choosing it.
-                self.push(Layer::L2, &p.obs, &p.action, reward, &next, true);
+                self.push(Layer::L2, &p.obs, &p.action, reward, &next, terminated[i]);
             }
             if e.sub_testing && !a.d1 && !terminated[i] {
                 self.push(Layer::L2, &p.obs, &p.action, s.test_penalty, &next, true);
@@ -539,7 +543,7 @@ impl HrlTrainer {
             let action = if self.hindsight[2] { s.hindsight_goal_action(e.goal_motion.translation).to_vec() } else { p.action.clone() };
             self.push(Layer::L3, &p.obs, &action, reward, next, terminated[i]);
             if collided[i] && self.hindsight[2] {
-                self.push(Layer::L3, &p.obs, &p.action, reward, next, true);
+                self.push(Layer::L3, &p.obs, &p.action, reward, next, terminated[i]);
             }
             if e.goal_testing && !a.d2 && !terminated[i] {
                 self.push(Layer::L3, &p.obs, &p.action, s.test_penalty, next, true);

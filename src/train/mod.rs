@@ -92,6 +92,16 @@ pub struct TrainSettings {
     pub checkpoint_every: u64,
     /// Env transitions per row of `metrics.csv`.
     pub log_every: u64,
+    /// Whether a collision ends a training episode (true: the paper's design). Beyond the
+    /// paper, false: it costs `reward.collision` and stops the robot at the wall, the episode
+    /// goes on, and the hierarchy's (sub)goal under it ends there. Evaluation always ends on
+    /// a collision.
+    #[serde(default = "collisions_end_episodes_default")]
+    pub collisions_end_episodes: bool,
+}
+
+fn collisions_end_episodes_default() -> bool {
+    true
 }
 
 /// `[flat]`: the flat agent's reward, as the top layer's: `r_env + r_act`.
