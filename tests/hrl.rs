@@ -376,16 +376,13 @@ fn a_hierarchy_trained_with_collisions_that_do_not_end_episodes_ends_them_only_o
     let run = dir.join("run");
     let out = common::hrlnav(&["train", "--config", dir.join("bump.toml").to_str().unwrap(), "--out", run.to_str().unwrap(), "--steps", "1600", "--threads", "1"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let metrics = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
-    let header: Vec<&str> = metrics.lines().next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|&c| c == name).unwrap();
-    let rows: Vec<Vec<f64>> = metrics.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap_or(f64::NAN)).collect()).collect();
-    assert_eq!(rows.len(), 4);
-    for r in &rows {
+    let [success, timeout, collision] = ["success_rate", "timeout_rate", "collision_rate"].map(|c| common::metric_column(&run, c));
+    assert_eq!(success.len(), 4);
+    for (row, (s, t)) in success.iter().zip(&timeout).enumerate() {
         // Every env ends an episode of 100 steps in each row of 400.
-        assert!((r[col("success_rate")] + r[col("timeout_rate")] - 1.0).abs() < 1e-3, "{r:?}");
+        assert!((s + t - 1.0).abs() < 1e-3, "row {row}: success {s}, timeout {t}");
     }
-    assert!(rows.iter().any(|r| r[col("collision_rate")] > 0.0), "untrained layers in mazes must hit walls: {metrics}");
+    assert!(collision.iter().any(|&c| c > 0.0), "untrained layers in mazes must hit walls: {collision:?}");
 }
 
 #[test]

@@ -24,8 +24,6 @@ use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
-use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::sensor::open_backend;
 use crate::sim::{Action, VecEnv};
 use crate::vae::{GridEncoder, GridKind, TrainedVae};
 
@@ -95,9 +93,7 @@ impl FlatTrainer {
         anyhow::ensure!(trained.config.size == cfg.sim.grids.far.size as usize, "the encoder reads {0}×{0} grids, the simulator makes {1}×{1}", trained.config.size, cfg.sim.grids.far.size);
         let encoder = GridEncoder::new(trained, device);
         let t = &cfg.run.train;
-        let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
-        let mut env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
-        env.set_collisions_end_episodes(t.collisions_end_episodes);
+        let env = cfg.training_env()?;
         let observer = observer(&cfg)?;
         let obs_dim = observer.dim(encoder.latent());
         let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));

@@ -58,8 +58,6 @@ use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
-use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::sensor::open_backend;
 use crate::vae::{GridEncoder, GridKind, TrainedVae};
 
 /// Value of the checkpoint's `format` metadata entry.
@@ -343,9 +341,7 @@ impl HrlTrainer {
     fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &Device, resumes: u64) -> Result<Self> {
         let t = &cfg.run.train;
         let agent = build_agent(&cfg, &encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
-        let sensor = open_backend(&cfg.sim, cfg.sim.sim.backend, GridReadback::Host)?;
-        let mut env = VecEnv::new(&cfg.sim, cfg.sim.world.kind, t.envs, sensor)?;
-        env.set_collisions_end_episodes(t.collisions_end_episodes);
+        let env = cfg.training_env()?;
         let h = &cfg.run.hrl;
         let beams = env.obs().beams;
         for (field, sectors) in [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)] {

@@ -39,7 +39,9 @@ use crate::config::{Config, CurriculumConfig, parse_over_defaults};
 use crate::fsutil::read_burnpack;
 use crate::render::chart::{Chart, Series, savitzky_golay};
 use crate::rl::td3::Td3Config;
-use crate::sim::EpisodeInfo;
+use crate::sim::sensor::gpu::GridReadback;
+use crate::sim::sensor::open_backend;
+use crate::sim::{EpisodeInfo, VecEnv};
 
 /// Embedded defaults of the run sections.
 pub const TRAIN_TOML: &str = include_str!("../../configs/train.toml");
@@ -148,6 +150,15 @@ pub struct RunConfig {
 }
 
 impl RunConfig {
+    /// The `[train] envs` envs a trainer learns in: the configured sensor backend, grids read
+    /// back to the host, collisions ending episodes or not as `[train]` says.
+    pub fn training_env(&self) -> Result<VecEnv> {
+        let sensor = open_backend(&self.sim, self.sim.sim.backend, GridReadback::Host)?;
+        let mut env = VecEnv::new(&self.sim, self.sim.world.kind, self.run.train.envs, sensor)?;
+        env.set_collisions_end_episodes(self.run.train.collisions_end_episodes);
+        Ok(env)
+    }
+
     /// Reads a run config file.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {}", path.display()))?;

@@ -102,9 +102,19 @@ pub fn hrlnav(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(args).output().expect("binary runs")
 }
 
+/// The column `name` of a run folder's `metrics.csv`, empty cells as NaN (no rows before the
+/// first checkpoint).
+pub fn metric_column(dir: &std::path::Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default();
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Vec::new() };
+    let k = header.split(',').position(|c| c == name).unwrap_or_else(|| panic!("no column {name} in {header}"));
+    lines.map(|l| l.split(',').nth(k).unwrap().parse().unwrap_or(f64::NAN)).collect()
+}
+
 /// The `step` column of a run folder's `metrics.csv` (empty before the first checkpoint).
 pub fn metric_steps(dir: &std::path::Path) -> Vec<u64> {
-    std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default().lines().skip(1).map(|l| l.split(',').next().unwrap().parse().unwrap()).collect()
+    metric_column(dir, "step").into_iter().map(|s| s as u64).collect()
 }
 
 /// Trains the run config `config` (`total` steps, a checkpoint every 2 rows) in `dir/run`,
