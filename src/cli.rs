@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::agent::Policy;
+use crate::agent::frontier::FrontierExplorer;
 use crate::agent::random::RandomWalker;
 use crate::agent::shield::{Shield, Shielded};
 use crate::train::flat::FlatTrainer;
@@ -39,6 +40,9 @@ enum AgentKind {
     Flat,
     /// The three-layer hierarchy of a training run (`--run`).
     Hrl,
+    /// Beyond the paper, a classical yardstick: nearest-frontier exploration on a map of
+    /// everything its lidar has shown it this episode (src/agent/frontier.rs).
+    Frontier,
 }
 
 /// Tasks `hrlnav td3` can learn.
@@ -308,10 +312,15 @@ fn setup(common: &Common) -> Result<Setup> {
 fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, shield_margin: Option<f32>) -> Result<(Setup, Option<Box<dyn Policy>>)> {
     let device = burn::tensor::Device::flex();
     let (cfg, policy): (_, Box<dyn Policy>) = match agent {
-        AgentKind::Random => {
-            anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker needs none");
+        AgentKind::Random | AgentKind::Frontier => {
+            anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker and the frontier explorer need none");
             anyhow::ensure!(shield_margin.is_none(), "--shield-margin is for trained agents");
-            return Ok((setup(common)?, None));
+            let s = setup(common)?;
+            let explorer: Option<Box<dyn Policy>> = match agent {
+                AgentKind::Frontier => Some(Box::new(FrontierExplorer::for_sim(&s.cfg)?)),
+                _ => None,
+            };
+            return Ok((s, explorer));
         }
         AgentKind::Flat => {
             let run = run.context("--agent flat needs --run DIR (a folder written by `hrlnav train`)")?;
@@ -339,7 +348,7 @@ fn agent_setup(common: &Common, agent: AgentKind, run: Option<&std::path::Path>,
     Ok((Setup { cfg: sim, kind }, Some(policy)))
 }
 
-/// The trained policy, or the random walker seeded `seed`.
+/// The trained policy or the explorer, else the random walker seeded `seed`.
 fn policy_or_walker(trained: Option<Box<dyn Policy>>, env: &VecEnv, seed: u64) -> Box<dyn Policy> {
     trained.unwrap_or_else(|| Box::new(RandomWalker::new(env.robot(), seed)))
 }
@@ -414,8 +423,9 @@ fn run(cli: Cli) -> Result<()> {
             let mut cells = Vec::new();
             for world in [WorldKind::Rooms, WorldKind::Mazes] {
                 let common = Common { config: None, env: Some(world), backend: None };
-                for (agent, name) in [(AgentKind::Random, "random"), (AgentKind::Flat, "flat"), (AgentKind::Hrl, "hrl")] {
-                    let run = (agent != AgentKind::Random).then(|| results.join(name).join(world.name()));
+                for (agent, name) in [(AgentKind::Random, "random"), (AgentKind::Flat, "flat"), (AgentKind::Hrl, "hrl"), (AgentKind::Frontier, "frontier")] {
+                    let trained = matches!(agent, AgentKind::Flat | AgentKind::Hrl);
+                    let run = trained.then(|| results.join(name).join(world.name()));
                     let summary = match &run {
                         Some(dir) if !dir.join("config.toml").is_file() => {
                             eprintln!("report: no run folder {}; its cell stays empty", dir.display());
@@ -424,11 +434,12 @@ fn run(cli: Cli) -> Result<()> {
                         _ => {
                             eprintln!("report: evaluating {name} in {}", world.name());
                             let csv = out.with_file_name("trials").join(format!("{name}-{}.csv", world.name()));
-                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, Some(&csv), shield_margin.filter(|_| agent != AgentKind::Random), false)?)
+                            Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, Some(&csv), shield_margin.filter(|_| trained), false)?)
                         }
                     };
                     let beyond_paper = match (&run, &summary) {
                         (Some(dir), Some(_)) => crate::report::beyond_paper(&crate::train::RunConfig::load(&dir.join("config.toml"))?.run, shield_margin),
+                        _ if agent == AgentKind::Frontier => crate::report::FRONTIER.into(),
                         _ => String::new(),
                     };
                     cells.push(crate::report::Cell { agent: name.into(), world: world.name().into(), run, beyond_paper, summary });

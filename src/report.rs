@@ -18,6 +18,9 @@ pub const PAPER: [(&str, &str, f64, f64); 6] = [
     ("hrl", "mazes", 0.581, 0.452),
 ];
 
+/// What the frontier explorer (src/agent/frontier.rs) has that the paper's agents lack.
+pub const FRONTIER: &str = "not learned: a map of everything its lidar showed it this episode, the target recognised without error";
+
 /// One evaluated cell: `summary` is `None` when its run folder does not exist.
 #[derive(Debug, Clone, Serialize)]
 pub struct Cell {
@@ -50,6 +53,9 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
             if run.hrl.l3_visits > 0 {
                 parts.push(format!("L3 sees a {v} × {v} map of where it issued goals ({} m cells)", run.hrl.l3_visit_cell, v = run.hrl.l3_visits));
             }
+            if run.hrl.l3_frontier {
+                parts.push("L3 sees the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen".into());
+            }
             for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
                 if let Some(g) = layer.gamma {
                     parts.push(format!("{name} discounts by {g}"));
@@ -79,6 +85,7 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
     let label = |a: &str| match a {
         "random" => "random walker",
         "flat" => "flat",
+        "frontier" => "frontier explorer",
         _ => "hierarchical",
     };
     let trials = cells.iter().filter_map(|c| c.summary.as_ref()).map(|s| (s.trials, s.seed)).next();
@@ -104,6 +111,9 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             }
             s.push('\n');
         }
+    }
+    if cells.iter().any(|c| c.agent == "frontier" && c.summary.is_some()) {
+        s += "\nBeyond the paper, a yardstick that is not learned: the frontier explorer (`hrlnav eval --agent frontier`) maps everything its lidar has shown it this episode and recognises the target without error; its rows below show what exploring without the target's position costs in these worlds.\n";
     }
     s += "\n## Details\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     let extra = |sum: &Summary, k: &str| sum.extra.get(k).map_or("".into(), |v| if v.is_finite() { format!("{v:.3}") } else { "n/a".into() });

@@ -75,7 +75,8 @@ fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
     let far = GridEncoder::shipped(GridKind::Far, &device).unwrap();
     let near = GridEncoder::shipped(GridKind::Near, &device).unwrap();
     let shield = hrlnav::agent::shield::Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin).unwrap();
-    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7).with_shield(shield)
+    let frontier = cfg.run.hrl.l3_frontier.then(|| hrlnav::agent::frontier::FrontierMapper::for_sim(&cfg.sim).unwrap());
+    HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7).with_shield(shield).with_frontier(frontier)
 }
 
 #[test]

@@ -17,6 +17,7 @@ fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
         Cell { agent: "random".into(), world: "rooms".into(), run: None, beyond_paper: String::new(), summary: Some(summary("random", "rooms", 1, 10)) },
         Cell { agent: "hrl".into(), world: "rooms".into(), run: Some("results/hrl/rooms".into()), beyond_paper: "safety filter (3 cm)".into(), summary: Some(summary("hrl", "rooms", 5, 10)) },
         Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), beyond_paper: String::new(), summary: None },
+        Cell { agent: "frontier".into(), world: "mazes".into(), run: None, beyond_paper: hrlnav::report::FRONTIER.into(), summary: Some(summary("frontier", "mazes", 8, 10)) },
     ];
     let md = table_md(&cells, "cargo run --release -- report");
     let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
@@ -33,6 +34,9 @@ fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
     // Every summary's trials lie 1 m from the target: all in the first band.
     assert!(md.contains("| env | agent | 0-5 m | 5-10 m | 10-15 m | 15-20 m | 20+ m |\n"), "{md}");
     assert!(md.contains("| rooms | hierarchical | 0.500 (10) | — | — | — | — |\n"), "{md}");
+    // The explorer has no paper cell: a Details row and a sentence, no column of Table 1.
+    assert!(row("| mazes | frontier explorer | — | not learned").contains("| 0.800 | 0.400 |"), "{md}");
+    assert!(md.contains("yardstick that is not learned") && !row("| env | metric |").contains("frontier"), "{md}");
     assert_eq!(PAPER.len(), 6);
 }
 
@@ -49,6 +53,7 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_visits = 7\n"), "L3 sees where it issued its last 8 goals; L3 sees a 7 × 7 map of where it issued goals (1 m cells)");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\n[train]\ncollisions_end_episodes = false\n"), "L3 sees where it issued its last 8 goals; collisions did not end training episodes");
     assert_eq!(design("agent = \"flat\"\n[train]\ncollisions_end_episodes = false\n"), "collisions did not end training episodes");
+    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_frontier = true\n"), "L3 sees where it issued its last 8 goals; L3 sees the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen");
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nlidar_sectors = 16\nshield_margin = 0.03\n"), "sees 16 lidar sectors; safety filter (3 cm)");

@@ -11,7 +11,7 @@
 //!
 //! | layer | acts when | observation | action |
 //! | --- | --- | --- | --- |
-//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors, the trail, the visits `[z_far (+ L3) (+ K3) (+ 2T) (+ V²)]` | goal `(x, y) · goal_range` |
+//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors, the trail, the visits, the frontier cue `[z_far (+ L3) (+ K3) (+ 2T) (+ V²) (+ 3)]` | goal `(x, y) · goal_range` |
 //! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
 //! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
 //!
@@ -39,6 +39,14 @@
 //! branches explored longer ago than the trail reaches; in mazes, `V = 9` beside `T = 8`
 //! scored 0.462 / 0.289 against the trail alone's 0.587 / 0.354 (one seed, 1000 trials).
 //!
+//! `l3_frontier` gives L3, last, a cue from a memory of another kind: a map of everything
+//! its scans have shown it this episode ([`FrontierMapper`], built where L3 acts, in the
+//! episode's start frame by odometry), and where the first `goal_range` of the shortest path
+//! to the nearest frontier of that map leads, or to the target once a beam has returned
+//! from it. The frontier explorer that follows that path (`hrlnav eval --agent frontier`)
+//! scored 0.905 / 0.674 in mazes (200 validation trials), where L3 with the trail explored
+//! its way to 0.587 / 0.354.
+//!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
 //! then learns from the command the robot was given.
@@ -46,6 +54,8 @@
 //! `d3 = p3(far latent)`, a classifier trained on the env's ground truth, says "target
 //! reached"; the simulator's own termination ends training episodes, and evaluation reports
 //! how well `p3` would have stopped them.
+
+use std::sync::Mutex;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -56,6 +66,7 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::{Policy, default_lidar_range, lidar_sectors, target_sectors};
+use super::frontier::{Destination, FrontierMap, FrontierMapper, point_along};
 use super::shield::Shield;
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use crate::rl::ActionBounds;
@@ -65,6 +76,7 @@ use crate::sim::robot::RobotParams;
 use crate::sim::sensor::Observations;
 use crate::sim::{Action, StepOutput};
 use crate::vae::GridEncoder;
+use crate::world::geometry::Pose;
 
 
 /// The robot's motion since an action was issued: translation and rotation expressed in the
@@ -155,6 +167,9 @@ pub const MAX_L3_TRAIL: usize = 16;
 pub const MAX_GOAL_ORIGINS: usize = 256;
 /// The widest map of visits L3 may see, cells per side (`hrl.l3_visits`).
 pub const MAX_L3_VISITS: usize = 15;
+/// L3's frontier cue (`hrl.l3_frontier`): the path's point `goal_range` along it, `(x, y)`
+/// over `goal_range` in the current base frame, and 1 when the path leads to the target.
+pub const FRONTIER_OBS: usize = 3;
 
 /// `[hrl]`: the hierarchy's settings; defaults in `configs/train.toml` (PAPER.md's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -222,6 +237,12 @@ pub struct HrlSettings {
     /// m.
     #[serde(default = "default_l3_visit_cell")]
     pub l3_visit_cell: f32,
+    /// Beyond the paper: L3 also sees, last, where the first `goal_range` of the shortest
+    /// path to the nearest frontier of a map built from its own scans leads (or to the
+    /// target, once a beam has returned from it), [`FRONTIER_OBS`] floats; false (the paper's
+    /// design, and runs from before this field) for not.
+    #[serde(default)]
+    pub l3_frontier: bool,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -486,6 +507,25 @@ impl EnvLayers {
         counts.iter().map(|&c| c.min(2) as f32 / 2.0).collect()
     }
 
+    /// L3's frontier cue ([`FRONTIER_OBS`]): `map` (a new one when no goal has been issued
+    /// this episode) with this scan added, then the point `scale` m along its shortest path
+    /// to the target or the nearest frontier, over `scale` in the current base frame, and
+    /// whether it leads to the target; zeros when it knows no path.
+    pub fn frontier_obs(&self, mapper: &FrontierMapper, map: &mut FrontierMap, ranges: &[f32], hits: &[u32], scale: f32) -> [f32; FRONTIER_OBS] {
+        if self.goals_issued == 0 {
+            map.reset();
+        }
+        let m = self.episode_motion;
+        mapper.insert_scan(map, Pose { position: m.translation, theta: m.rotation }, ranges, hits);
+        match mapper.path(map, m.translation) {
+            Some((path, to)) => {
+                let p = in_current_frame(point_along(&path, m.translation, scale), m) / scale;
+                [p.x, p.y, (to == Destination::Target) as u8 as f32]
+            }
+            None => [0.0; FRONTIER_OBS],
+        }
+    }
+
     /// L3 issues a goal here: the trail's newest place.
     fn remember_goal_origin(&mut self) {
         self.trail.rotate_right(1);
@@ -607,6 +647,10 @@ pub struct HrlAgent {
     pub robot: RobotParams,
     /// L1's safety filter, when `settings.shield_margin` asks for one ([`Self::with_shield`]).
     pub shield: Option<Shield>,
+    /// L3's frontier cue, when `settings.l3_frontier` asks for one ([`Self::with_frontier`]):
+    /// the mapper and one map per env. The maps sit behind a lock because L3's observations
+    /// are read through `&self` and each adds its scan to its env's map.
+    frontier: Option<(FrontierMapper, Mutex<Vec<FrontierMap>>)>,
     bounds: ActionBounds,
 }
 
@@ -623,7 +667,7 @@ impl HrlAgent {
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
             l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors + 2 * settings.l3_trail + settings.l3_visits.pow(2), L3_ACT, device, layer_seed(3)),
+            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors + 2 * settings.l3_trail + settings.l3_visits.pow(2) + FRONTIER_OBS * settings.l3_frontier as usize, L3_ACT, device, layer_seed(3)),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
             settings,
@@ -631,7 +675,14 @@ impl HrlAgent {
             near,
             robot,
             shield: None,
+            frontier: None,
         }
+    }
+
+    /// This agent with the mapper that L3's frontier cue needs (`settings.l3_frontier`).
+    pub fn with_frontier(mut self, mapper: Option<FrontierMapper>) -> Self {
+        self.frontier = mapper.map(|m| (m, Mutex::new(Vec::new())));
+        self
     }
 
     /// This agent with the safety filter its settings ask for ([`Shield::for_sim`]).
@@ -660,18 +711,27 @@ impl HrlAgent {
     }
 
     /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors + 2·l3_trail +
-    /// l3_visits²]` of rows `rows` of `far [N, far_floats]` grids, `ranges`, `hits [N, beams]`
-    /// scans and `layers [N]`' goal origins; its first `z_far` floats are the far latent,
-    /// which `p3` sees.
+    /// l3_visits² (+ FRONTIER_OBS)]` of rows `rows` of `far [N, far_floats]` grids, `ranges`,
+    /// `hits [N, beams]` scans and `layers [N]`' goal origins; its first `z_far` floats are
+    /// the far latent, which `p3` sees. With `l3_frontier`, each row's scan first joins its
+    /// env's map, which a new episode (no goal issued yet) starts empty.
     pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, layers: &[EnvLayers], rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
+        let mut maps = self.frontier.as_ref().map(|(mapper, maps)| (mapper, maps.lock().expect("no L3 observation panicked")));
+        if let Some((mapper, maps)) = maps.as_mut() {
+            maps.resize_with(layers.len(), || mapper.new_map());
+        }
+        assert!(!s.l3_frontier || maps.is_some(), "hrl.l3_frontier needs HrlAgent::with_frontier");
         latents_then(&self.far, far, far_floats, rows, |i, out| {
             let scan = i * beams..(i + 1) * beams;
             out.extend(lidar_sectors(&ranges[scan.clone()], s.l3_lidar_sectors, s.l3_lidar_range));
-            out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l3_target_sectors, s.l3_target_range));
+            out.extend(target_sectors(&ranges[scan.clone()], &hits[scan.clone()], s.l3_target_sectors, s.l3_target_range));
             out.extend(layers[i].trail_obs(s.l3_trail, s.goal_range));
             if s.l3_visits > 0 {
                 out.extend(layers[i].visits_obs(s.l3_visits, s.l3_visit_cell));
+            }
+            if let Some((mapper, maps)) = maps.as_mut() {
+                out.extend(layers[i].frontier_obs(mapper, &mut maps[i], &ranges[scan.clone()], &hits[scan], s.goal_range));
             }
         })
     }

@@ -1,6 +1,7 @@
 //! Policies that drive a [`VecEnv`](crate::sim::VecEnv).
 
 pub mod flat;
+pub mod frontier;
 pub mod hrl;
 pub mod random;
 pub mod shield;

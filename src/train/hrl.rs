@@ -51,6 +51,7 @@ use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curv
 use crate::agent::hrl::{
     EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
 };
+use crate::agent::frontier::FrontierMapper;
 use crate::agent::shield::Shield;
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
@@ -329,7 +330,8 @@ fn build_agent(cfg: &RunConfig, far: &[u8], near: &[u8], device: &Device, seed: 
     let far = encoder(far, GridKind::Far, cfg.sim.grids.far.size)?;
     let near = encoder(near, GridKind::Near, cfg.sim.grids.near.size)?;
     let robot = RobotParams::from_config(&cfg.sim);
-    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed).with_shield(Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin)?))
+    let frontier = cfg.run.hrl.l3_frontier.then(|| FrontierMapper::for_sim(&cfg.sim)).transpose()?;
+    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed).with_shield(Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin)?).with_frontier(frontier))
 }
 
 impl HrlTrainer {
