@@ -44,8 +44,9 @@
 //! episode's start frame by odometry), and where the first `goal_range` of the shortest path
 //! to the nearest frontier of that map leads, or to the target once a beam has returned
 //! from it. The frontier explorer that follows that path (`hrlnav eval --agent frontier`)
-//! scored 0.905 / 0.674 in mazes (200 validation trials), where L3 with the trail explored
-//! its way to 0.587 / 0.354.
+//! scores 0.886 / 0.644 in mazes (1000 trials), where L3 with the trail explored its way to
+//! 0.587 / 0.354 and L3 with the cue beside the trail reached 0.899 / 0.558 and 0.868 /
+//! 0.535 (seeds 0 and 1, 1.5 M steps each).
 //!
 //! Beyond the paper too, L1's velocity commands may pass the safety filter
 //! [`Shield`](super::shield::Shield) (`shield_margin`; none in the paper's design), and L1
