@@ -58,10 +58,13 @@ fn l3s_frontier_cue_leads_to_a_seen_target_else_into_unseen_space_and_a_new_epis
     let (r, h) = scan(&cfg.sim, &open, start);
     let cue = EnvLayers::default().frontier_obs(&mapper, &mut map, &r, &h, 1.0);
     assert!(cue[2] == 1.0 && (cue[0] - 1.0).abs() < 0.1 && cue[1].abs() < 0.1, "1 m straight towards the pole: {cue:?}");
-    // The robot has turned 90° left on the spot: the pole, on the same map, is to its right.
+    // The robot has turned 90° left on the spot: the pole, on the same map, is to its right,
+    // though this scan's returns from it are withheld (only the map remembers it).
     let mut turned = EnvLayers { goals_issued: 1, ..EnvLayers::default() };
     turned.advance([0.0, 0.0, FRAC_PI_2], false, &cfg.run.hrl);
-    let (r, h) = scan(&cfg.sim, &open, Pose { theta: FRAC_PI_2, ..start });
+    let (r, mut h) = scan(&cfg.sim, &open, Pose { theta: FRAC_PI_2, ..start });
+    assert!(h.contains(&(HitClass::Target as u32)));
+    h.iter_mut().filter(|c| **c == HitClass::Target as u32).for_each(|c| *c = HitClass::None as u32);
     let cue = turned.frontier_obs(&mapper, &mut map, &r, &h, 1.0);
     assert!(cue[2] == 1.0 && cue[0].abs() < 0.1 && (cue[1] + 1.0).abs() < 0.1, "{cue:?}");
     // A new episode in a room whose pole hides behind a wall (x = 3, open above y = 2.6):

@@ -387,6 +387,22 @@ fn a_hierarchy_trained_with_collisions_that_do_not_end_episodes_ends_them_only_o
 }
 
 #[test]
+fn a_hierarchy_with_the_frontier_cue_trains_and_is_evaluated() {
+    let dir = common::scratch("hrl", "frontier");
+    let config = TINY.replace("kind = \"rooms\"", "kind = \"mazes\"").replace("[hrl]\n", "[hrl]\nl3_frontier = true\n");
+    std::fs::write(dir.join("frontier.toml"), config).unwrap();
+    let run = dir.join("run");
+    let out = common::hrlnav(&["train", "--config", dir.join("frontier.toml").to_str().unwrap(), "--out", run.to_str().unwrap(), "--steps", "1600", "--threads", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(common::metric_column(&run, "l3_transitions").last().is_some_and(|&t| t > 0.0), "L3 learned from transitions with the cue");
+    assert!(std::fs::read_to_string(run.join("config.toml")).unwrap().contains("l3_frontier = true"));
+    let out = common::hrlnav(&["eval", "--agent", "hrl", "--run", run.to_str().unwrap(), "--trials", "4", "--envs", "2", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["agent"].as_str(), v["env"].as_str(), v["trials"].as_u64()), (Some("hrl"), Some("mazes"), Some(4)), "{v}");
+}
+
+#[test]
 fn a_hierarchy_run_killed_with_sigkill_resumes_and_is_evaluated() {
     let dir = common::scratch("hrl", "kill");
     let run = common::kill_and_resume(&dir, TINY, 3200, &["checkpoint.bpk", "policy.bpk", "encoder.bpk", "encoder-near.bpk", "curves.png"]);

@@ -16,6 +16,7 @@ use glam::Vec2;
 use rayon::prelude::*;
 
 use super::Policy;
+use super::hrl::Motion;
 use crate::config::Config;
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::{HitClass, LidarSpec, Observations};
@@ -131,9 +132,15 @@ impl FrontierMapper {
         FrontierMap { cells: vec![UNKNOWN; n], near_wall: vec![0; n], target: None, dist: vec![f32::INFINITY; n], prev: vec![u32::MAX; n], touched: Vec::new() }
     }
 
+    /// The cell in column `x`, row `y`, if the map has one.
+    fn cell(&self, x: i64, y: i64) -> Option<usize> {
+        let side = self.side as i64;
+        ((0..side).contains(&x) && (0..side).contains(&y)).then(|| (y * side + x) as usize)
+    }
+
     fn index(&self, q: Vec2) -> Option<usize> {
         let l = ((q + self.params.half_extent) / self.params.cell).floor();
-        (l.x >= 0.0 && l.y >= 0.0 && (l.x as usize) < self.side && (l.y as usize) < self.side).then(|| l.y as usize * self.side + l.x as usize)
+        self.cell(l.x as i64, l.y as i64)
     }
 
     fn center(&self, i: usize) -> Vec2 {
@@ -145,30 +152,26 @@ impl FrontierMapper {
             return;
         }
         m.cells[i] = OCCUPIED;
-        let (x, y) = ((i % self.side) as i32, (i / self.side) as i32);
+        let (x, y) = ((i % self.side) as i64, (i / self.side) as i64);
         for &(dx, dy) in &self.inflation {
-            let (nx, ny) = (x + dx, y + dy);
-            if nx >= 0 && ny >= 0 && (nx as usize) < self.side && (ny as usize) < self.side {
-                m.near_wall[ny as usize * self.side + nx as usize] += 1;
+            if let Some(j) = self.cell(x + dx as i64, y + dy as i64) {
+                m.near_wall[j] += 1;
             }
         }
     }
 
-    /// The 8 neighbours of cell `i` inside the map with their distance in cells, the 4
-    /// edge neighbours first.
+    /// The 8 neighbours of cell `i` inside the map with their distance in cells (1 for the
+    /// 4 edge neighbours).
     fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
-        let (x, y) = ((i % self.side) as i32, (i / self.side) as i32);
+        let (x, y) = ((i % self.side) as i64, (i / self.side) as i64);
         const D: f32 = std::f32::consts::SQRT_2;
-        const STEPS: [(i32, i32, f32); 8] = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0), (1, 1, D), (1, -1, D), (-1, 1, D), (-1, -1, D)];
-        STEPS.iter().filter_map(move |&(dx, dy, l)| {
-            let (nx, ny) = (x + dx, y + dy);
-            (nx >= 0 && ny >= 0 && (nx as usize) < self.side && (ny as usize) < self.side).then(|| (ny as usize * self.side + nx as usize, l))
-        })
+        const STEPS: [(i64, i64, f32); 8] = [(1, 0, 1.0), (-1, 0, 1.0), (0, 1, 1.0), (0, -1, 1.0), (1, 1, D), (1, -1, D), (-1, 1, D), (-1, -1, D)];
+        STEPS.iter().filter_map(move |&(dx, dy, l)| self.cell(x + dx, y + dy).map(|j| (j, l)))
     }
 
     /// A free cell beside unseen space (one of its 4 edge neighbours) that the robot fits into.
     fn is_frontier(&self, m: &FrontierMap, i: usize) -> bool {
-        m.cells[i] == FREE && m.near_wall[i] == 0 && self.neighbours(i).take(4).any(|(j, _)| m.cells[j] == UNKNOWN)
+        m.cells[i] == FREE && m.near_wall[i] == 0 && self.neighbours(i).any(|(j, l)| l == 1.0 && m.cells[j] == UNKNOWN)
     }
 
     /// Marks what one scan (`ranges`, `hits` of `B` beams) shows from `pose` (start frame).
@@ -272,7 +275,8 @@ pub struct FrontierExplorer {
     mapper: FrontierMapper,
     robot: RobotParams,
     maps: Vec<FrontierMap>,
-    poses: Vec<Pose>,
+    /// Per env, the motion since the episode's start: the pose in the start frame.
+    poses: Vec<Motion>,
 }
 
 impl FrontierExplorer {
@@ -289,7 +293,7 @@ impl Policy for FrontierExplorer {
 
     fn begin(&mut self, n: usize) {
         self.maps = (0..n).map(|_| self.mapper.new_map()).collect();
-        self.poses = vec![Pose::default(); n];
+        self.poses = vec![Motion::default(); n];
     }
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
@@ -297,7 +301,8 @@ impl Policy for FrontierExplorer {
             self.begin(obs.n);
         }
         let (mapper, robot, b) = (&self.mapper, &self.robot, obs.beams);
-        (self.maps.par_iter_mut(), self.poses.par_iter(), actions.par_iter_mut()).into_par_iter().enumerate().for_each(|(i, (m, &pose, a))| {
+        (self.maps.par_iter_mut(), self.poses.par_iter(), actions.par_iter_mut()).into_par_iter().enumerate().for_each(|(i, (m, motion, a))| {
+            let pose = motion.pose();
             mapper.insert_scan(m, pose, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
             *a = match mapper.path(m, pose.position) {
                 Some((path, _)) => steer(&mapper.params, pose, point_along(&path, pose.position, mapper.params.lookahead), robot),
@@ -311,10 +316,9 @@ impl Policy for FrontierExplorer {
         for ((m, pose), (info, odo)) in self.maps.iter_mut().zip(&mut self.poses).zip(out.info.iter().zip(out.obs.odometry.chunks(3))) {
             if info.is_some() {
                 m.reset();
-                *pose = Pose::default();
+                *pose = Motion::default();
             } else {
-                // Odometry is the pose change in the previous robot frame.
-                *pose = Pose { position: pose.position + Vec2::from_angle(pose.theta).rotate(Vec2::new(odo[0], odo[1])), theta: wrap_angle(pose.theta + odo[2]) };
+                *pose = pose.then(odo.try_into().expect("3 floats of odometry"));
             }
         }
     }

@@ -89,6 +89,11 @@ pub struct Motion {
 }
 
 impl Motion {
+    /// The pose this motion leads to, in the base frame it started from.
+    pub fn pose(self) -> Pose {
+        Pose { position: self.translation, theta: self.rotation }
+    }
+
     /// This motion followed by one step's odometry `(dx forward, dy left, dθ)`, given in the
     /// base frame before that step (as [`crate::sim::robot::odometry`] reports it).
     pub fn then(self, odometry: [f32; 3]) -> Motion {
@@ -517,7 +522,7 @@ impl EnvLayers {
             map.reset();
         }
         let m = self.episode_motion;
-        mapper.insert_scan(map, Pose { position: m.translation, theta: m.rotation }, ranges, hits);
+        mapper.insert_scan(map, m.pose(), ranges, hits);
         match mapper.path(map, m.translation) {
             Some((path, to)) => {
                 let p = in_current_frame(point_along(&path, m.translation, scale), m) / scale;
@@ -718,7 +723,7 @@ impl HrlAgent {
     /// env's map, which a new episode (no goal issued yet) starts empty.
     pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, layers: &[EnvLayers], rows: &[usize]) -> Vec<f32> {
         let s = &self.settings;
-        let mut maps = self.frontier.as_ref().map(|(mapper, maps)| (mapper, maps.lock().expect("no L3 observation panicked")));
+        let mut maps = self.frontier.as_ref().filter(|_| s.l3_frontier).map(|(mapper, maps)| (mapper, maps.lock().expect("no L3 observation panicked")));
         if let Some((mapper, maps)) = maps.as_mut() {
             maps.resize_with(layers.len(), || mapper.new_map());
         }
