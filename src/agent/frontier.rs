@@ -175,7 +175,7 @@ impl FrontierMapper {
     }
 
     /// Marks what one scan (`ranges`, `hits` of `B` beams) shows from `pose` (start frame).
-    pub fn insert_scan(&self, m: &mut FrontierMap, pose: Pose, ranges: &[f32], hits: &[u32]) {
+    fn insert_scan(&self, m: &mut FrontierMap, pose: Pose, ranges: &[f32], hits: &[u32]) {
         let (origin, rot) = (pose.position, Vec2::from_angle(pose.theta));
         let step = 0.5 * self.params.cell;
         for &(dir_local, a, b) in &self.rays {
@@ -203,11 +203,22 @@ impl FrontierMapper {
         }
     }
 
+    /// One step of the explorer, as it and L3's frontier cue take it: `m` with the scan
+    /// (`ranges`, `hits`) from `pose` added, then the first point at least `distance` from
+    /// the robot along its shortest known-free path ([`Self::path`]; the path's end if it is
+    /// shorter), start frame, and where the path leads; `None` when it knows no path.
+    pub fn aim(&self, m: &mut FrontierMap, pose: Pose, ranges: &[f32], hits: &[u32], distance: f32) -> Option<(Vec2, Destination)> {
+        self.insert_scan(m, pose, ranges, hits);
+        let (path, to) = self.path(m, pose.position)?;
+        let point = path.iter().copied().find(|c| c.distance(pose.position) >= distance).unwrap_or_else(|| *path.last().expect("a path has a cell"));
+        Some((point, to))
+    }
+
     /// The shortest known-free path from `position` (start frame) to the target once a beam
     /// has returned from it and a free cell within reach of it is known, else to the nearest
     /// frontier: cell centres, start frame, from the robot's cell on; `None` when neither is
     /// known.
-    pub fn path(&self, m: &mut FrontierMap, position: Vec2) -> Option<(Vec<Vec2>, Destination)> {
+    fn path(&self, m: &mut FrontierMap, position: Vec2) -> Option<(Vec<Vec2>, Destination)> {
         // Aim inside the reach circle, so that driving to the goal cell reaches the pole.
         let to_target = match m.target {
             Some(t) => self.dijkstra(m, position, |m, c| m.near_wall[c] == 0 && self.center(c).distance(t) < 0.8 * self.reach_distance),
@@ -265,11 +276,6 @@ impl FrontierMapper {
     }
 }
 
-/// The first point of `path` at least `distance` from `position`, or its end.
-pub fn point_along(path: &[Vec2], position: Vec2, distance: f32) -> Vec2 {
-    path.iter().copied().find(|c| c.distance(position) >= distance).unwrap_or_else(|| *path.last().expect("a path has a cell"))
-}
-
 /// The explorer as a [`Policy`]: one map and odometry pose per env.
 pub struct FrontierExplorer {
     mapper: FrontierMapper,
@@ -303,9 +309,8 @@ impl Policy for FrontierExplorer {
         let (mapper, robot, b) = (&self.mapper, &self.robot, obs.beams);
         (self.maps.par_iter_mut(), self.poses.par_iter(), actions.par_iter_mut()).into_par_iter().enumerate().for_each(|(i, (m, motion, a))| {
             let pose = motion.pose();
-            mapper.insert_scan(m, pose, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b]);
-            *a = match mapper.path(m, pose.position) {
-                Some((path, _)) => steer(&mapper.params, pose, point_along(&path, pose.position, mapper.params.lookahead), robot),
+            *a = match mapper.aim(m, pose, &obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b], mapper.params.lookahead) {
+                Some((aim, _)) => steer(&mapper.params, pose, aim, robot),
                 // Nothing left to explore or reach: turn on the spot, which shows more.
                 None => Action { v: 0.0, omega: robot.omega_max },
             };

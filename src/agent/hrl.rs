@@ -67,7 +67,7 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::{Policy, default_lidar_range, lidar_sectors, target_sectors};
-use super::frontier::{Destination, FrontierMap, FrontierMapper, point_along};
+use super::frontier::{Destination, FrontierMap, FrontierMapper};
 use super::shield::Shield;
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use crate::rl::ActionBounds;
@@ -522,10 +522,9 @@ impl EnvLayers {
             map.reset();
         }
         let m = self.episode_motion;
-        mapper.insert_scan(map, m.pose(), ranges, hits);
-        match mapper.path(map, m.translation) {
-            Some((path, to)) => {
-                let p = in_current_frame(point_along(&path, m.translation, scale), m) / scale;
+        match mapper.aim(map, m.pose(), ranges, hits, scale) {
+            Some((point, to)) => {
+                let p = in_current_frame(point, m) / scale;
                 [p.x, p.y, (to == Destination::Target) as u8 as f32]
             }
             None => [0.0; FRONTIER_OBS],
