@@ -124,13 +124,30 @@ impl BenchReport {
         let pct = |s: f64| 100.0 * s / self.wall_s;
         let mut t = format!(
             "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\n  raycast      {:.1}%\n  grids        {:.1}%\n  readback     {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
-            self.backend, self.env, self.envs, self.steps, self.beams, self.far_grid, self.near_grid,
-            self.env_steps_per_sec, self.rays_per_sec, pct(self.kinematics_s), pct(self.raycast_s), pct(self.grids_s), pct(self.readback_s), pct(self.reset_s), self.episodes
+            self.backend,
+            self.env,
+            self.envs,
+            self.steps,
+            self.beams,
+            self.far_grid,
+            self.near_grid,
+            self.env_steps_per_sec,
+            self.rays_per_sec,
+            pct(self.kinematics_s),
+            pct(self.raycast_s),
+            pct(self.grids_s),
+            pct(self.readback_s),
+            pct(self.reset_s),
+            self.episodes
         );
         if let Some(e) = &self.encoder {
             t += &format!(
                 "\n  encode       {:.1}%  ({} encoder, latent {}: {:.0} grids/s; simulator alone {:.0} env steps/s)",
-                pct(e.encode_s), e.grid, e.latent, e.encoded_grids_per_sec, e.sim_env_steps_per_sec
+                pct(e.encode_s),
+                e.grid,
+                e.latent,
+                e.encoded_grids_per_sec,
+                e.sim_env_steps_per_sec
             );
         }
         t

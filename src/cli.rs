@@ -10,17 +10,17 @@ use crate::agent::Policy;
 use crate::agent::frontier::FrontierExplorer;
 use crate::agent::random::RandomWalker;
 use crate::agent::shield::{Shield, Shielded};
-use crate::train::flat::FlatTrainer;
-use crate::train::hrl::HrlTrainer;
-use crate::train::{AgentKind as TrainedAgent, RunTrainer};
 use crate::config::{BackendKind, Config, WorldKind};
-use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::sensor::open_backend;
 use crate::eval::{RecordedEpisode, Summary, run_trials};
 use crate::render::{EpisodePicture, GridPanels, save_episode};
 use crate::rl::train::{TaskConfig, Trainer};
 use crate::sim::VecEnv;
 use crate::sim::sensor::GRID_CHANNELS;
+use crate::sim::sensor::gpu::GridReadback;
+use crate::sim::sensor::open_backend;
+use crate::train::flat::FlatTrainer;
+use crate::train::hrl::HrlTrainer;
+use crate::train::{AgentKind as TrainedAgent, RunTrainer};
 use crate::vae::data::{CollectSettings, GridSet};
 use crate::vae::train::{VaeTrainConfig, VaeTrainer, show};
 use crate::vae::{GridKind, TrainedVae};
@@ -356,7 +356,18 @@ fn policy_or_walker(trained: Option<Box<dyn Policy>>, env: &VecEnv, seed: u64) -
 /// Evaluates `agent` over `trials` (defaults from the config), drawing the first trial into
 /// `png`; `quiet` hides the progress bar.
 #[allow(clippy::too_many_arguments)]
-fn evaluate(common: &Common, agent: AgentKind, run: Option<&std::path::Path>, trials: Option<u32>, seed: Option<u64>, envs: Option<u32>, png: Option<&std::path::Path>, trials_csv: Option<&std::path::Path>, shield_margin: Option<f32>, quiet: bool) -> Result<Summary> {
+fn evaluate(
+    common: &Common,
+    agent: AgentKind,
+    run: Option<&std::path::Path>,
+    trials: Option<u32>,
+    seed: Option<u64>,
+    envs: Option<u32>,
+    png: Option<&std::path::Path>,
+    trials_csv: Option<&std::path::Path>,
+    shield_margin: Option<f32>,
+    quiet: bool,
+) -> Result<Summary> {
     let (s, trained) = agent_setup(common, agent, run, shield_margin)?;
     let trials = trials.unwrap_or(s.cfg.eval.trials) as usize;
     anyhow::ensure!(trials > 0, "--trials must be at least 1");
@@ -469,7 +480,13 @@ fn run(cli: Cli) -> Result<()> {
                 println!(
                     "{}: {} after {} steps, path {:.2} m",
                     path.display(),
-                    if i.success { "target reached" } else if i.collision { "collision" } else { "timeout" },
+                    if i.success {
+                        "target reached"
+                    } else if i.collision {
+                        "collision"
+                    } else {
+                        "timeout"
+                    },
                     i.steps,
                     i.path_length
                 );
@@ -482,10 +499,12 @@ fn run(cli: Cli) -> Result<()> {
             let device = burn::tensor::Device::flex();
             let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
             match (&resume, &config, &out) {
-                (Some(dir), _, _) => match crate::train::RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?.run.agent {
-                    TrainedAgent::Flat => train_run(FlatTrainer::resume(dir, &device)?, dir, steps),
-                    TrainedAgent::Hrl => train_run(HrlTrainer::resume(dir, &device)?, dir, steps),
-                },
+                (Some(dir), _, _) => {
+                    match crate::train::RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?.run.agent {
+                        TrainedAgent::Flat => train_run(FlatTrainer::resume(dir, &device)?, dir, steps),
+                        TrainedAgent::Hrl => train_run(HrlTrainer::resume(dir, &device)?, dir, steps),
+                    }
+                }
                 (None, Some(cfg), Some(dir)) => {
                     anyhow::ensure!(!dir.join("checkpoint.bpk").exists(), "{} already holds a run; continue it with --resume {}", dir.display(), dir.display());
                     let cfg = crate::train::RunConfig::load(cfg)?;
@@ -505,12 +524,20 @@ fn run(cli: Cli) -> Result<()> {
             bar.finish_and_clear();
             set.save(&out)?;
             let i = &set.info;
-            println!("{}: {} grids ({}), target in the far grid in {:.1} %, in the near grid in {:.1} %", GridSet::path(&out).display(), i.samples, env.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "), 100.0 * i.target_in_far, 100.0 * i.target_in_near);
+            println!(
+                "{}: {} grids ({}), target in the far grid in {:.1} %, in the near grid in {:.1} %",
+                GridSet::path(&out).display(),
+                i.samples,
+                env.iter().map(|k| k.name()).collect::<Vec<_>>().join(", "),
+                100.0 * i.target_in_far,
+                100.0 * i.target_in_near
+            );
         }
         Command::TrainVae { grid, data, out, config, resume, epochs } => {
             let device = burn::tensor::Device::flex();
             let set = GridSet::load(&data)?;
-            let mut trainer = if resume { VaeTrainer::resume(&out, &device)? } else { VaeTrainer::new(VaeTrainConfig::load(grid, config.as_deref())?, &set, &device)? };
+            let mut trainer =
+                if resume { VaeTrainer::resume(&out, &device)? } else { VaeTrainer::new(VaeTrainConfig::load(grid, config.as_deref())?, &set, &device)? };
             anyhow::ensure!(trainer.cfg.grid == grid, "the run in {} trains the {} VAE, not the {} one", out.display(), trainer.cfg.grid.name(), grid.name());
             let total = epochs.unwrap_or(trainer.cfg.train.epochs);
             let per_epoch = trainer.split(&set).0.len() as u64;
@@ -522,7 +549,15 @@ fn run(cli: Cli) -> Result<()> {
                 let v = &log.validation;
                 println!(
                     "epoch {:>3}: train recon {:.2} kl {:.2} | validation recon {:.2} kl {:.2}, occupied IoU {}, target recall {} (precision {}) | {:.0} grids/s",
-                    log.epoch, log.train_recon, log.train_kl, v.recon_loss, v.kl, show(v.occupied_iou), show(v.target_recall), show(v.target_precision), log.grids_per_sec
+                    log.epoch,
+                    log.train_recon,
+                    log.train_kl,
+                    v.recon_loss,
+                    v.kl,
+                    show(v.occupied_iou),
+                    show(v.target_recall),
+                    show(v.target_precision),
+                    log.grids_per_sec
                 );
             }
             println!("{}: weights after {} epochs", out.join("vae.bpk").display(), trainer.epoch);
@@ -538,10 +573,23 @@ fn run(cli: Cli) -> Result<()> {
                 Some(dir) => GridSet::load(dir)?,
                 None => {
                     anyhow::ensure!(samples > 0, "--samples must be at least 1");
-                    crate::vae::data::collect(&Config::load(config.as_deref())?, &[WorldKind::Rooms, WorldKind::Mazes], samples, seed, &CollectSettings::default(), |_| {})?
+                    crate::vae::data::collect(
+                        &Config::load(config.as_deref())?,
+                        &[WorldKind::Rooms, WorldKind::Mazes],
+                        samples,
+                        seed,
+                        &CollectSettings::default(),
+                        |_| {},
+                    )?
                 }
             };
-            anyhow::ensure!(set.size(grid) == trained.config.size, "the data's {} grids are {} cells wide, the VAE's {}", grid.name(), set.size(grid), trained.config.size);
+            anyhow::ensure!(
+                set.size(grid) == trained.config.size,
+                "the data's {} grids are {} cells wide, the VAE's {}",
+                grid.name(),
+                set.size(grid),
+                trained.config.size
+            );
             let grids = set.batch(grid, &(0..set.len()).collect::<Vec<_>>());
             let e = crate::vae::train::evaluate(&trained.vae, &trained.config, &grids, &device);
             if let Some(path) = png {
@@ -560,7 +608,17 @@ fn run(cli: Cli) -> Result<()> {
                 let e = &report.eval;
                 println!(
                     "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  target recall     {} ({} grids with a target)\n  target precision  {}\n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
-                    report.grid, report.latent, e.samples, report.data, show(e.occupied_iou), show(e.target_recall), e.samples_with_target, show(e.target_precision), show(e.cell_accuracy), e.recon_loss, e.kl
+                    report.grid,
+                    report.latent,
+                    e.samples,
+                    report.data,
+                    show(e.occupied_iou),
+                    show(e.target_recall),
+                    e.samples_with_target,
+                    show(e.target_precision),
+                    show(e.cell_accuracy),
+                    e.recon_loss,
+                    e.kl
                 );
             }
         }
@@ -584,7 +642,14 @@ fn run(cli: Cli) -> Result<()> {
 }
 
 /// Trains to `steps` (or `train.steps`), checkpointing as asked, and evaluates.
-fn train_td3(trainer: &mut Trainer, task: &str, steps: Option<u64>, checkpoint: Option<&std::path::Path>, every: Option<u64>, quiet: bool) -> Result<Td3Report> {
+fn train_td3(
+    trainer: &mut Trainer,
+    task: &str,
+    steps: Option<u64>,
+    checkpoint: Option<&std::path::Path>,
+    every: Option<u64>,
+    quiet: bool,
+) -> Result<Td3Report> {
     let total = steps.unwrap_or(trainer.config().train.steps);
     let (start_steps, start_updates) = (trainer.steps(), trainer.agent().updates());
     let bar = if quiet { ProgressBar::hidden() } else { progress(total, "steps") };
@@ -644,7 +709,17 @@ impl Td3Report {
     fn table(&self) -> String {
         format!(
             "td3 {} seed {}: {} steps, return {:.1} ± {:.1} over {} episodes\ntraining {:.1} s, {} updates, {:.1} updates/s (hidden {:?}, {} envs)",
-            self.task, self.seed, self.steps, self.mean_return, self.std_return, self.eval_episodes, self.wall_s, self.updates, self.updates_per_sec, self.hidden, self.envs
+            self.task,
+            self.seed,
+            self.steps,
+            self.mean_return,
+            self.std_return,
+            self.eval_episodes,
+            self.wall_s,
+            self.updates,
+            self.updates_per_sec,
+            self.hidden,
+            self.envs
         )
     }
 }
@@ -664,7 +739,8 @@ struct VaeEvalReport {
 fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, device: &burn::tensor::Device, path: &std::path::Path) -> Result<()> {
     const SHOWN: usize = 16;
     let with_target = (0..set.len()).filter(|&i| crate::vae::data::has_target(set.grid(grid, i)));
-    let picked: Vec<usize> = with_target.take(SHOWN / 2).chain((0..set.len()).filter(|&i| !crate::vae::data::has_target(set.grid(grid, i))).take(SHOWN / 2)).collect();
+    let picked: Vec<usize> =
+        with_target.take(SHOWN / 2).chain((0..set.len()).filter(|&i| !crate::vae::data::has_target(set.grid(grid, i))).take(SHOWN / 2)).collect();
     let s = trained.config.size;
     let inputs = set.batch(grid, &picked);
     let x = burn::tensor::Tensor::<4>::from_data(burn::tensor::TensorData::new(inputs.clone(), [picked.len(), GRID_CHANNELS, s, s]), device);
@@ -695,7 +771,13 @@ fn train_run<T: RunTrainer>(mut trainer: T, dir: &std::path::Path, steps: Option
             let r = log.last().expect("a new row");
             let line = format!(
                 "step {}: {} episodes, success {:.3}, return {:.2}, collision {:.3}, {:.0} env steps/s, {:.0} updates/s, bound {}",
-                r.step, r.episodes, r.success_rate, r.mean_return, r.collision_rate, r.env_steps_per_sec, r.updates_per_sec,
+                r.step,
+                r.episodes,
+                r.success_rate,
+                r.mean_return,
+                r.collision_rate,
+                r.env_steps_per_sec,
+                r.updates_per_sec,
                 r.max_geodesic.map_or("none".into(), |g| format!("{g:.1} m"))
             );
             // Without a terminal (nohup, CI) the bar is hidden: print each row instead.

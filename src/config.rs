@@ -352,8 +352,7 @@ pub fn parse_over_defaults<T: DeserializeOwned>(defaults: &str, text: &str, orig
     let mut merged: toml::Table = defaults.parse().expect("embedded defaults parse");
     let user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
     merge(&mut merged, user);
-    serde_path_to_error::deserialize(toml::Value::Table(merged))
-        .map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))
+    serde_path_to_error::deserialize(toml::Value::Table(merged)).map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))
 }
 
 /// Deep-merges `over` into `base`: tables merge key by key, everything else replaces.

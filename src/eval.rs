@@ -63,7 +63,8 @@ fn by_distance(episodes: &[EpisodeInfo]) -> Vec<DistanceBand> {
         .enumerate()
         .map(|(k, &from_m)| {
             let to_m = DISTANCE_BANDS.get(k + 1).copied();
-            let band: Vec<EpisodeInfo> = episodes.iter().filter(|e| e.shortest_path.is_some_and(|l| l >= from_m && to_m.is_none_or(|t| l < t))).copied().collect();
+            let band: Vec<EpisodeInfo> =
+                episodes.iter().filter(|e| e.shortest_path.is_some_and(|l| l >= from_m && to_m.is_none_or(|t| l < t))).copied().collect();
             DistanceBand { from_m, to_m, trials: band.len(), success: mean(band.iter().map(|e| e.success as u8 as f64)), spl: spl(&band) }
         })
         .collect()
@@ -182,13 +183,7 @@ pub struct Trials {
 /// order (every one with its geodesic shortest path), with env 0's first episode recorded.
 /// Env `i` plays trials `i, i + N, i + 2N, …`, so short episodes do not crowd out long
 /// ones; `on_episode` is called once per counted episode (progress bars).
-pub fn run_trials(
-    env: &mut VecEnv,
-    policy: &mut dyn Policy,
-    trials: usize,
-    seed: u64,
-    mut on_episode: impl FnMut(),
-) -> Result<Trials> {
+pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed: u64, mut on_episode: impl FnMut()) -> Result<Trials> {
     let n = env.len();
     let mut episodes: Vec<Option<EpisodeInfo>> = vec![None; trials];
     let mut stops = vec![None; trials];
@@ -209,7 +204,8 @@ pub fn run_trials(
             let k = out.final_obs.env.iter().position(|&i| i == 0).expect("a finished env has a final observation");
             trajectory.push(out.final_obs.states[k].position());
             let start = w.start;
-            let markers = policy.markers(0).into_iter().map(|m| Marker { position: start.position + Vec2::from_angle(start.theta).rotate(m.position), ..m }).collect();
+            let markers =
+                policy.markers(0).into_iter().map(|m| Marker { position: start.position + Vec2::from_angle(start.theta).rotate(m.position), ..m }).collect();
             recorded = Some(RecordedEpisode {
                 world: w,
                 trajectory: std::mem::take(&mut trajectory),

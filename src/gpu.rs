@@ -117,10 +117,7 @@ impl GpuContext {
             queue: self.queue.clone(),
             backend: self.adapter.get_info().backend,
         };
-        let device = Device::wgpu_options()
-            .setup(setup)
-            .init()
-            .map_err(|e| anyhow!("sharing the simulator's wgpu device with Burn: {e}"))?;
+        let device = Device::wgpu_options().setup(setup).init().map_err(|e| anyhow!("sharing the simulator's wgpu device with Burn: {e}"))?;
         Ok(slot.insert(device).clone())
     }
 
@@ -135,9 +132,7 @@ impl GpuContext {
         let bytes = shape.iter().product::<usize>() as u64 * 4;
         ensure!(src_offset + bytes <= src.size(), "copying {bytes} bytes at {src_offset} from a buffer of {}", src.size());
         let tensor = Tensor::<D>::empty(shape, (&device, DType::F32));
-        let primitive: CubeTensor = tensor
-            .try_into_primitive::<Cube>()
-            .map_err(|_| anyhow!("the shared Burn device is not a cubecl (wgpu) device"))?;
+        let primitive: CubeTensor = tensor.try_into_primitive::<Cube>().map_err(|_| anyhow!("the shared Burn device is not a cubecl (wgpu) device"))?;
         ensure!(primitive.is_contiguous(), "a fresh Burn tensor is expected to be contiguous");
         let managed = primitive
             .client

@@ -39,7 +39,11 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     match run.agent {
         AgentKind::Hrl => {
             if run.hrl.l2_lidar_sectors > 0 {
-                parts.push(format!("L2 sees {} lidar sectors{}", run.hrl.l2_lidar_sectors, if run.hrl.l2_target_sectors { " and the target's returns per sector" } else { "" }));
+                parts.push(format!(
+                    "L2 sees {} lidar sectors{}",
+                    run.hrl.l2_lidar_sectors,
+                    if run.hrl.l2_target_sectors { " and the target's returns per sector" } else { "" }
+                ));
             }
             if run.hrl.l3_lidar_sectors > 0 {
                 parts.push(format!("L3 sees {} lidar sectors", run.hrl.l3_lidar_sectors));
@@ -91,7 +95,10 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
     let trials = cells.iter().filter_map(|c| c.summary.as_ref()).map(|s| (s.trials, s.seed)).next();
     let mut s = String::from("# Table 1: ours beside the paper's\n\n");
     if let Some((n, seed)) = trials {
-        s += &format!("Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `{command}`.\n\n", seed + n as u64 - 1);
+        s += &format!(
+            "Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `{command}`.\n\n",
+            seed + n as u64 - 1
+        );
     }
     s += "| env | metric | random walker (ours / paper) | flat (ours / paper) | hierarchical (ours / paper) |\n| --- | --- | --- | --- | --- |\n";
     for world in ["rooms", "mazes"] {

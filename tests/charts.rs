@@ -35,7 +35,9 @@ fn savitzky_golay_handles_short_series() {
 fn charts_draw_from_empty_constant_and_non_finite_data() {
     let dir = std::env::temp_dir().join(format!("hrlnav-charts-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for (k, points) in [vec![], vec![(1.0, 2.0)], vec![(0.0, 1.0), (1.0, 1.0)], vec![(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::INFINITY), (3.0, -1.0)]].into_iter().enumerate() {
+    for (k, points) in
+        [vec![], vec![(1.0, 2.0)], vec![(0.0, 1.0), (1.0, 1.0)], vec![(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::INFINITY), (3.0, -1.0)]].into_iter().enumerate()
+    {
         let chart = Chart { title: "t".into(), x_label: "x".into(), series: vec![Series { name: "s".into(), color: [200, 0, 0], points }] };
         let path = dir.join(format!("{k}.png"));
         chart.save(&path).unwrap();

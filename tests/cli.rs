@@ -41,7 +41,22 @@ fn bench_prints_rates_and_the_time_split() {
 fn eval_prints_the_metrics_and_draws_the_first_trial() {
     let png = scratch("eval").join("first.png");
     let csv = scratch("eval").join("trials.csv");
-    let v = json(&hrlnav(&["eval", "--env", "rooms", "--agent", "random", "--trials", "30", "--seed", "4", "--json", "--png", png.to_str().unwrap(), "--trials-csv", csv.to_str().unwrap()]));
+    let v = json(&hrlnav(&[
+        "eval",
+        "--env",
+        "rooms",
+        "--agent",
+        "random",
+        "--trials",
+        "30",
+        "--seed",
+        "4",
+        "--json",
+        "--png",
+        png.to_str().unwrap(),
+        "--trials-csv",
+        csv.to_str().unwrap(),
+    ]));
     assert_eq!((v["agent"].as_str(), v["env"].as_str(), v["trials"].as_u64()), (Some("random"), Some("rooms"), Some(30)));
     let (s, c, t) = (v["success"].as_f64().unwrap(), v["collision"].as_f64().unwrap(), v["timeout"].as_f64().unwrap());
     assert!((s + c + t - 1.0).abs() < 1e-9, "every trial ends one way: {v}");
@@ -172,7 +187,8 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     let cfg = dir.join("tiny.toml");
     std::fs::write(&cfg, "[model]\nchannels = [4, 4, 8, 8]\n[train]\nepochs = 1\nbatch = 32\n").unwrap();
     let run = dir.join("run");
-    let train = |extra: &[&str]| hrlnav(&[&["train-vae", "--grid", "near", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()][..], extra].concat());
+    let train =
+        |extra: &[&str]| hrlnav(&[&["train-vae", "--grid", "near", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()][..], extra].concat());
     let out = train(&["--config", cfg.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("after 1 epochs"));
@@ -183,7 +199,18 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 3, "header and two epochs");
 
     let png = dir.join("recon.png");
-    let v = json(&hrlnav(&["vae-eval", "--grid", "near", "--weights", run.join("vae.bpk").to_str().unwrap(), "--data", data.to_str().unwrap(), "--png", png.to_str().unwrap(), "--json"]));
+    let v = json(&hrlnav(&[
+        "vae-eval",
+        "--grid",
+        "near",
+        "--weights",
+        run.join("vae.bpk").to_str().unwrap(),
+        "--data",
+        data.to_str().unwrap(),
+        "--png",
+        png.to_str().unwrap(),
+        "--json",
+    ]));
     assert_eq!((v["grid"].as_str(), v["samples"].as_u64(), v["latent"].as_u64()), (Some("near"), Some(96), Some(8)));
     for key in ["occupied_iou", "recon_loss", "kl", "cell_accuracy"] {
         // occupied_iou may be null only if no wall was seen or drawn: not with 96 grids.

@@ -10,10 +10,10 @@ use std::path::Path;
 use common::{hrlnav, kill_and_resume, scratch};
 use hrlnav::agent::flat::{FlatObserver, OBS_EXTRA};
 use hrlnav::agent::lidar_sectors;
+use hrlnav::config::WorldKind;
 use hrlnav::sim::VecEnv;
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::train::{Curriculum, RunConfig};
-use hrlnav::config::WorldKind;
 
 const TINY: &str = "[world]\nkind = \"rooms\"\n[flat]\nlidar_sectors = 4\n[td3]\nhidden = [32, 32]\nlearning_starts = 200\nbatch_size = 64\nbuffer_size = 5000\n[train]\nenvs = 4\nsteps = 6000\ncheckpoint_every = 800\nlog_every = 400\n";
 
@@ -29,7 +29,14 @@ fn run_configs_resolve_round_trip_and_name_bad_fields() {
     assert_eq!(again.run, cfg.run);
     assert_eq!(again.to_toml().unwrap(), cfg.to_toml().unwrap());
 
-    for (text, field) in [("[train]\nenvz = 3\n", "envz"), ("[world]\nkind = \"caves\"\n", "world.kind"), ("[td3]\ngamma = 2.0\n", "td3.gamma"), ("[schedule]\nwindow = 0\n", "schedule.window"), ("[flat]\nshield_margin = -0.01\n", "flat.shield_margin"), ("[flat]\nlidar_range = 0.0\n", "flat.lidar_range")] {
+    for (text, field) in [
+        ("[train]\nenvz = 3\n", "envz"),
+        ("[world]\nkind = \"caves\"\n", "world.kind"),
+        ("[td3]\ngamma = 2.0\n", "td3.gamma"),
+        ("[schedule]\nwindow = 0\n", "schedule.window"),
+        ("[flat]\nshield_margin = -0.01\n", "flat.shield_margin"),
+        ("[flat]\nlidar_range = 0.0\n", "flat.lidar_range"),
+    ] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }
@@ -43,7 +50,8 @@ fn run_configs_resolve_round_trip_and_name_bad_fields() {
 
 #[test]
 fn the_curriculum_moves_out_on_success_and_is_released() {
-    let cfg = RunConfig::from_toml_str("[schedule]\nstart_max_geodesic = 2.0\nincrement = 1.0\nsuccess_threshold = 0.6\nwindow = 10\nrelease_at = 3.5\n", "s").unwrap();
+    let cfg = RunConfig::from_toml_str("[schedule]\nstart_max_geodesic = 2.0\nincrement = 1.0\nsuccess_threshold = 0.6\nwindow = 10\nrelease_at = 3.5\n", "s")
+        .unwrap();
     let s = &cfg.run.schedule;
     let mut c = Curriculum::new(s);
     assert_eq!(c.bound().max_geodesic, Some(2.0));
@@ -99,7 +107,8 @@ fn the_observation_is_latent_velocities_then_lidar_sectors() {
     let obs = env.step(&actions).unwrap().obs.clone();
     let robot = RobotParams::from_config(&cfg.sim);
     let latents: Vec<f32> = (0..3 * 2).map(|k| k as f32).collect();
-    let (paper, sectors) = (FlatObserver { robot: robot.clone(), lidar_sectors: 0, lidar_range: 2.0 }, FlatObserver { robot, lidar_sectors: 8, lidar_range: 2.0 });
+    let (paper, sectors) =
+        (FlatObserver { robot: robot.clone(), lidar_sectors: 0, lidar_range: 2.0 }, FlatObserver { robot, lidar_sectors: 8, lidar_range: 2.0 });
     let (mut a, mut b) = (Vec::new(), Vec::new());
     paper.observe(&latents, &obs, &mut a);
     sectors.observe(&latents, &obs, &mut b);

@@ -9,9 +9,7 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 
 fn module(source: &str, name: &str) -> naga::Module {
     let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
-    Validator::new(ValidationFlags::all(), Capabilities::empty())
-        .validate(&module)
-        .unwrap_or_else(|e| panic!("{name} fails validation: {e:?}"));
+    Validator::new(ValidationFlags::all(), Capabilities::empty()).validate(&module).unwrap_or_else(|e| panic!("{name} fails validation: {e:?}"));
     module
 }
 
@@ -19,9 +17,7 @@ fn module(source: &str, name: &str) -> naga::Module {
 fn wgsl_struct(module: &naga::Module, name: &str) -> (u32, Vec<(String, u32)>) {
     let ty = module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no struct {name}")).1;
     match &ty.inner {
-        naga::TypeInner::Struct { members, span } => {
-            (*span, members.iter().map(|m| (m.name.clone().unwrap(), m.offset)).collect())
-        }
+        naga::TypeInner::Struct { members, span } => (*span, members.iter().map(|m| (m.name.clone().unwrap(), m.offset)).collect()),
         other => panic!("{name} is not a struct: {other:?}"),
     }
 }

@@ -86,13 +86,7 @@ fn first_sense(cfg: &Config, ctx: GpuContext, worlds: &[World], states: &[RobotS
 }
 
 /// Both backends sense `rows` of the same worlds and states into their own observations.
-fn sense_both(
-    (cpu, gpu): &mut Pair,
-    worlds: &[World],
-    states: &[RobotState],
-    rows: Rows,
-    (obs_cpu, obs_gpu): &mut (Observations, Observations),
-) {
+fn sense_both((cpu, gpu): &mut Pair, worlds: &[World], states: &[RobotState], rows: Rows, (obs_cpu, obs_gpu): &mut (Observations, Observations)) {
     cpu.sense(worlds, states, rows, obs_cpu).unwrap();
     gpu.sense(worlds, states, rows, obs_gpu).unwrap();
 }

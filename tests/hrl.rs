@@ -113,7 +113,13 @@ fn the_layers_act_on_their_own_time_scales() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nsubgoals_per_goal = 3\nsteps_per_subgoal = 4\n", "t").unwrap();
     let s = &cfg.run.hrl;
     let still = [0.0; 3];
-    let mut e = EnvLayers { goal: Vec2::new(0.9, 0.0), subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 }, need_goal: false, need_sub: false, ..EnvLayers::default() };
+    let mut e = EnvLayers {
+        goal: Vec2::new(0.9, 0.0),
+        subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 },
+        need_goal: false,
+        need_sub: false,
+        ..EnvLayers::default()
+    };
     // The robot stands still: every 4th step L1's budget ends the subgoal, the 3rd such end the goal.
     let mut ends = Vec::new();
     for step in 1..=12 {
@@ -127,7 +133,13 @@ fn the_layers_act_on_their_own_time_scales() {
     }
     assert_eq!(ends, vec![(4, false), (8, false), (12, true)]);
     // Driving 0.25 m straight ahead reaches the subgoal (d1 within 0.1 m), not the goal.
-    let mut e = EnvLayers { goal: Vec2::new(0.9, 0.0), subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 }, need_goal: false, need_sub: false, ..EnvLayers::default() };
+    let mut e = EnvLayers {
+        goal: Vec2::new(0.9, 0.0),
+        subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 },
+        need_goal: false,
+        need_sub: false,
+        ..EnvLayers::default()
+    };
     let a = e.advance([0.25, 0.0, 0.0], false, s);
     assert!(a.d1 && a.sub_end && !a.d2 && !a.goal_end, "{a:?}");
     assert!((a.prog1_after - Vec2::new(0.05, 0.0)).length() < 1e-6 && (a.prog2 - Vec2::new(0.65, 0.0)).length() < 1e-6);
@@ -161,14 +173,24 @@ fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved
 
 #[test]
 fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\nl3_lidar_sectors = 6\nl3_target_sectors = 8\n", "t").unwrap();
+    let cfg = RunConfig::from_toml_str(
+        "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\nl3_lidar_sectors = 6\nl3_target_sectors = 8\n",
+        "t",
+    )
+    .unwrap();
     let agent = untrained_agent(&cfg);
     let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 5).unwrap();
     let obs = env.reset(3).unwrap().clone();
     let mut layers = vec![EnvLayers::default(); 5];
     // Env 0, 2 need a goal (and so a subgoal), env 3 a subgoal only, envs 1, 4 nothing.
     for i in [1, 3, 4] {
-        layers[i] = EnvLayers { goal: Vec2::new(0.5, 0.5), need_goal: false, need_sub: i == 3, subgoal: Subgoal { position: Vec2::new(0.2, 0.0), velocity: 0.3 }, ..EnvLayers::default() };
+        layers[i] = EnvLayers {
+            goal: Vec2::new(0.5, 0.5),
+            need_goal: false,
+            need_sub: i == 3,
+            subgoal: Subgoal { position: Vec2::new(0.2, 0.0), velocity: 0.3 },
+            ..EnvLayers::default()
+        };
     }
     let before = layers.clone();
     let mut actions = vec![Action::default(); 5];
@@ -359,7 +381,19 @@ const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_siz
 
 #[test]
 fn hrl_configs_name_bad_fields() {
-    for (text, field) in [("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"), ("[hrl.l2]\nhiden = [4]\n", "hiden"), ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"), ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"), ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"), ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"), ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"), ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"), ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail"), ("agent = \"hrl\"\n[hrl]\nl3_visits = 4\n", "hrl.l3_visits"), ("agent = \"hrl\"\n[hrl]\nl3_visit_cell = 0.0\n", "hrl.l3_visit_cell")] {
+    for (text, field) in [
+        ("agent = \"hrl\"\n[hrl]\nsubgoal_range = 0.0\n", "hrl.subgoal_range"),
+        ("[hrl.l2]\nhiden = [4]\n", "hiden"),
+        ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"),
+        ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"),
+        ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"),
+        ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"),
+        ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"),
+        ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"),
+        ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail"),
+        ("agent = \"hrl\"\n[hrl]\nl3_visits = 4\n", "hrl.l3_visits"),
+        ("agent = \"hrl\"\n[hrl]\nl3_visit_cell = 0.0\n", "hrl.l3_visit_cell"),
+    ] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
     }
@@ -372,10 +406,15 @@ fn hrl_configs_name_bad_fields() {
 #[test]
 fn a_hierarchy_trained_with_collisions_that_do_not_end_episodes_ends_them_only_on_target_or_time() {
     let dir = common::scratch("hrl", "bump");
-    let config = TINY.replace("kind = \"rooms\"", "kind = \"mazes\"").replace("[train]\n", "[train]\ncollisions_end_episodes = false\n").replace("shield_margin = 0.03\n", "") + "[episode]\nmax_steps_mazes = 100\n";
+    let config = TINY
+        .replace("kind = \"rooms\"", "kind = \"mazes\"")
+        .replace("[train]\n", "[train]\ncollisions_end_episodes = false\n")
+        .replace("shield_margin = 0.03\n", "")
+        + "[episode]\nmax_steps_mazes = 100\n";
     std::fs::write(dir.join("bump.toml"), config).unwrap();
     let run = dir.join("run");
-    let out = common::hrlnav(&["train", "--config", dir.join("bump.toml").to_str().unwrap(), "--out", run.to_str().unwrap(), "--steps", "1600", "--threads", "1"]);
+    let out =
+        common::hrlnav(&["train", "--config", dir.join("bump.toml").to_str().unwrap(), "--out", run.to_str().unwrap(), "--steps", "1600", "--threads", "1"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let [success, timeout, collision] = ["success_rate", "timeout_rate", "collision_rate"].map(|c| common::metric_column(&run, c));
     assert_eq!(success.len(), 4);
@@ -392,7 +431,17 @@ fn a_hierarchy_with_the_frontier_cue_trains_and_is_evaluated() {
     let config = TINY.replace("kind = \"rooms\"", "kind = \"mazes\"").replace("[hrl]\n", "[hrl]\nl3_frontier = true\n");
     std::fs::write(dir.join("frontier.toml"), config).unwrap();
     let run = dir.join("run");
-    let out = common::hrlnav(&["train", "--config", dir.join("frontier.toml").to_str().unwrap(), "--out", run.to_str().unwrap(), "--steps", "1600", "--threads", "1"]);
+    let out = common::hrlnav(&[
+        "train",
+        "--config",
+        dir.join("frontier.toml").to_str().unwrap(),
+        "--out",
+        run.to_str().unwrap(),
+        "--steps",
+        "1600",
+        "--threads",
+        "1",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(common::metric_column(&run, "l3_transitions").last().is_some_and(|&t| t > 0.0), "L3 learned from transitions with the cue");
     assert!(std::fs::read_to_string(run.join("config.toml")).unwrap().contains("l3_frontier = true"));

@@ -14,10 +14,7 @@ use rand::Rng;
 /// Brute force: smallest distance from `p` to any wall box, in f64.
 fn wall_distance(w: &World, p: Vec2) -> f64 {
     let p = p.as_dvec2();
-    w.walls
-        .iter()
-        .map(|r| (r.min.as_dvec2() - p).max(p - r.max.as_dvec2()).max(glam::DVec2::ZERO).length())
-        .fold(f64::MAX, f64::min)
+    w.walls.iter().map(|r| (r.min.as_dvec2() - p).max(p - r.max.as_dvec2()).max(glam::DVec2::ZERO).length()).fold(f64::MAX, f64::min)
 }
 
 #[test]

@@ -4,15 +4,7 @@ use hrlnav::eval::{DISTANCE_BANDS, Summary, spl, spl_term};
 use hrlnav::sim::EpisodeInfo;
 
 fn ep(success: bool, l: Option<f32>, p: f32) -> EpisodeInfo {
-    EpisodeInfo {
-        success,
-        collision: !success,
-        timeout: false,
-        steps: 10,
-        return_env: 0.0,
-        path_length: p,
-        shortest_path: l,
-    }
+    EpisodeInfo { success, collision: !success, timeout: false, steps: 10, return_env: 0.0, path_length: p, shortest_path: l }
 }
 
 #[test]

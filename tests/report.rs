@@ -6,7 +6,8 @@ use hrlnav::report::{Cell, PAPER, table_md};
 use hrlnav::sim::EpisodeInfo;
 
 fn summary(agent: &str, world: &str, successes: usize, trials: usize) -> Summary {
-    let ep = |success: bool| EpisodeInfo { success, collision: !success, timeout: false, steps: 10, return_env: 0.0, path_length: 2.0, shortest_path: Some(1.0) };
+    let ep =
+        |success: bool| EpisodeInfo { success, collision: !success, timeout: false, steps: 10, return_env: 0.0, path_length: 2.0, shortest_path: Some(1.0) };
     let episodes: Vec<EpisodeInfo> = (0..trials).map(|k| ep(k < successes)).collect();
     Summary::new(agent, world, 1_000_000, &episodes)
 }
@@ -15,9 +16,21 @@ fn summary(agent: &str, world: &str, successes: usize, trials: usize) -> Summary
 fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
     let cells = vec![
         Cell { agent: "random".into(), world: "rooms".into(), run: None, beyond_paper: String::new(), summary: Some(summary("random", "rooms", 1, 10)) },
-        Cell { agent: "hrl".into(), world: "rooms".into(), run: Some("results/hrl/rooms".into()), beyond_paper: "safety filter (3 cm)".into(), summary: Some(summary("hrl", "rooms", 5, 10)) },
+        Cell {
+            agent: "hrl".into(),
+            world: "rooms".into(),
+            run: Some("results/hrl/rooms".into()),
+            beyond_paper: "safety filter (3 cm)".into(),
+            summary: Some(summary("hrl", "rooms", 5, 10)),
+        },
         Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), beyond_paper: String::new(), summary: None },
-        Cell { agent: "frontier".into(), world: "mazes".into(), run: None, beyond_paper: hrlnav::report::FRONTIER.into(), summary: Some(summary("frontier", "mazes", 8, 10)) },
+        Cell {
+            agent: "frontier".into(),
+            world: "mazes".into(),
+            run: None,
+            beyond_paper: hrlnav::report::FRONTIER.into(),
+            summary: Some(summary("frontier", "mazes", 8, 10)),
+        },
     ];
     let md = table_md(&cells, "cargo run --release -- report");
     let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
@@ -46,14 +59,29 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"hrl\"\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nshield_margin = 0.03\n"), "safety filter (3 cm)");
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nshield_margin = 0.03\n"), "L2 sees 16 lidar sectors; safety filter (3 cm)");
-    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n"), "L2 sees 16 lidar sectors and the target's returns per sector");
+    assert_eq!(
+        design("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n"),
+        "L2 sees 16 lidar sectors and the target's returns per sector"
+    );
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_target_sectors = 16\n"), "L3 sees the target's returns in 16 sectors");
-    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_lidar_sectors = 16\nl3_target_sectors = 16\n[hrl.l3]\ngamma = 0.98\n"), "L3 sees 16 lidar sectors; L3 sees the target's returns in 16 sectors; L3 discounts by 0.98");
+    assert_eq!(
+        design("agent = \"hrl\"\n[hrl]\nl3_lidar_sectors = 16\nl3_target_sectors = 16\n[hrl.l3]\ngamma = 0.98\n"),
+        "L3 sees 16 lidar sectors; L3 sees the target's returns in 16 sectors; L3 discounts by 0.98"
+    );
     assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\n"), "L3 sees where it issued its last 8 goals");
-    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_visits = 7\n"), "L3 sees where it issued its last 8 goals; L3 sees a 7 × 7 map of where it issued goals (1 m cells)");
-    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\n[train]\ncollisions_end_episodes = false\n"), "L3 sees where it issued its last 8 goals; collisions did not end training episodes");
+    assert_eq!(
+        design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_visits = 7\n"),
+        "L3 sees where it issued its last 8 goals; L3 sees a 7 × 7 map of where it issued goals (1 m cells)"
+    );
+    assert_eq!(
+        design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\n[train]\ncollisions_end_episodes = false\n"),
+        "L3 sees where it issued its last 8 goals; collisions did not end training episodes"
+    );
     assert_eq!(design("agent = \"flat\"\n[train]\ncollisions_end_episodes = false\n"), "collisions did not end training episodes");
-    assert_eq!(design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_frontier = true\n"), "L3 sees where it issued its last 8 goals; L3 sees the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen");
+    assert_eq!(
+        design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_frontier = true\n"),
+        "L3 sees where it issued its last 8 goals; L3 sees the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen"
+    );
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");
     assert_eq!(design("agent = \"flat\"\n[flat]\nlidar_sectors = 16\nshield_margin = 0.03\n"), "sees 16 lidar sectors; safety filter (3 cm)");

@@ -197,7 +197,8 @@ fn bad_configs_and_weights_are_clear_errors() {
     let weights = dir.join("vae.bpk");
     let err = format!("{:#}", TrainedVae::load(&weights, &device).err().unwrap());
     assert!(err.contains("vae.bpk"), "{err}");
-    let whole = TrainedVae { grid: GridKind::Near, config: tiny().model, vae: tiny().model.init_seeded(&device, &mut rand_pcg::Pcg64Mcg::new(7)) }.to_bytes().unwrap();
+    let whole =
+        TrainedVae { grid: GridKind::Near, config: tiny().model, vae: tiny().model.init_seeded(&device, &mut rand_pcg::Pcg64Mcg::new(7)) }.to_bytes().unwrap();
     std::fs::write(&weights, &whole[..whole.len() / 2]).unwrap();
     let err = format!("{:#}", TrainedVae::load(&weights, &device).err().unwrap());
     assert!(err.contains("vae.bpk") && err.contains("damaged"), "{err}");

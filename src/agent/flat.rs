@@ -17,8 +17,8 @@ use crate::sim::robot::RobotParams;
 use crate::sim::sensor::Observations;
 use crate::vae::GridEncoder;
 
-use super::{Policy, lidar_sectors};
 use super::shield::Shield;
+use super::{Policy, lidar_sectors};
 
 /// Floats of the observation besides the latent.
 pub const OBS_EXTRA: usize = 4;

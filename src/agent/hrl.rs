@@ -66,10 +66,10 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Policy, default_lidar_range, lidar_sectors, target_sectors};
+use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use super::frontier::{Destination, FrontierMap, FrontierMapper};
 use super::shield::Shield;
-use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
+use super::{Policy, default_lidar_range, lidar_sectors, target_sectors};
 use crate::rl::ActionBounds;
 use crate::rl::mlp::MlpStack;
 use crate::rl::td3::{Td3, Td3Config};
@@ -78,7 +78,6 @@ use crate::sim::sensor::Observations;
 use crate::sim::{Action, StepOutput};
 use crate::vae::GridEncoder;
 use crate::world::geometry::Pose;
-
 
 /// The robot's motion since an action was issued: translation and rotation expressed in the
 /// base frame at issue time.
@@ -347,7 +346,10 @@ impl HrlSettings {
         ensure(self.l3_target_range > 0.0, "field `hrl.l3_target_range` must be > 0")?;
         ensure(self.l3_lidar_range > 0.0, "field `hrl.l3_lidar_range` must be > 0")?;
         ensure(self.l3_trail <= MAX_L3_TRAIL, &format!("field `hrl.l3_trail` must be at most {MAX_L3_TRAIL}"))?;
-        ensure(self.l3_visits <= MAX_L3_VISITS && (self.l3_visits == 0 || self.l3_visits % 2 == 1), &format!("field `hrl.l3_visits` must be 0 or odd and at most {MAX_L3_VISITS}"))?;
+        ensure(
+            self.l3_visits <= MAX_L3_VISITS && (self.l3_visits == 0 || self.l3_visits % 2 == 1),
+            &format!("field `hrl.l3_visits` must be 0 or odd and at most {MAX_L3_VISITS}"),
+        )?;
         ensure(self.l3_visit_cell > 0.0, "field `hrl.l3_visit_cell` must be > 0")?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
@@ -359,7 +361,10 @@ impl HrlSettings {
             ensure(l.gamma.is_none_or(|g| (0.0..=1.0).contains(&g)), &format!("field `hrl.{name}.gamma` must be in [0, 1]"))?;
         }
         let p = &self.p3;
-        ensure(p.hidden > 0 && p.batch_size >= 2 && p.update_every > 0 && p.buffer_size > 0, "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive")?;
+        ensure(
+            p.hidden > 0 && p.batch_size >= 2 && p.update_every > 0 && p.buffer_size > 0,
+            "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive",
+        )?;
         ensure((0.0..=1.0).contains(&p.threshold), "field `hrl.p3.threshold` must be in [0, 1]")
     }
 
@@ -671,8 +676,24 @@ impl HrlAgent {
         let layer_seed = |k: u64| seed.wrapping_add(k << 32);
         Self {
             l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
-            l2: Td3::new(settings.l2.td3(td3), zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA, L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), zf + settings.l3_lidar_sectors + settings.l3_target_sectors + 2 * settings.l3_trail + settings.l3_visits.pow(2) + FRONTIER_OBS * settings.l3_frontier as usize, L3_ACT, device, layer_seed(3)),
+            l2: Td3::new(
+                settings.l2.td3(td3),
+                zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA,
+                L2_ACT,
+                device,
+                layer_seed(2),
+            ),
+            l3: Td3::new(
+                settings.l3.td3(td3),
+                zf + settings.l3_lidar_sectors
+                    + settings.l3_target_sectors
+                    + 2 * settings.l3_trail
+                    + settings.l3_visits.pow(2)
+                    + FRONTIER_OBS * settings.l3_frontier as usize,
+                L3_ACT,
+                device,
+                layer_seed(3),
+            ),
             p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
             bounds: action_bounds(&robot),
             settings,
@@ -757,7 +778,15 @@ impl HrlAgent {
                 let e = &mut layers[i];
                 e.remember_goal_origin();
                 // A new goal: fresh budgets, and L2 acts next.
-                *e = EnvLayers { goal: s.goal(a), goal_testing: explore.test(Layer::L3), episode_motion: e.episode_motion, trail: e.trail, goals_issued: e.goals_issued, need_goal: false, ..EnvLayers::default() };
+                *e = EnvLayers {
+                    goal: s.goal(a),
+                    goal_testing: explore.test(Layer::L3),
+                    episode_motion: e.episode_motion,
+                    trail: e.trail,
+                    goals_issued: e.goals_issued,
+                    need_goal: false,
+                    ..EnvLayers::default()
+                };
             }
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
@@ -860,7 +889,15 @@ pub struct HrlPolicy {
 
 impl HrlPolicy {
     pub fn new(agent: HrlAgent) -> Self {
-        Self { agent, layers: Vec::new(), markers: Vec::new(), last_markers: Vec::new(), fired_early: Vec::new(), stop_success: Vec::new(), p3_counts: DetectorCounts::default() }
+        Self {
+            agent,
+            layers: Vec::new(),
+            markers: Vec::new(),
+            last_markers: Vec::new(),
+            fired_early: Vec::new(),
+            stop_success: Vec::new(),
+            p3_counts: DetectorCounts::default(),
+        }
     }
 
     fn ensure_envs(&mut self, n: usize) {

@@ -24,9 +24,9 @@ use super::Policy;
 use super::hrl::Marker;
 use crate::config::Config;
 use crate::rl::ActionBounds;
-use crate::sim::{Action, StepOutput};
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::{HitClass, LidarSpec, Observations};
+use crate::sim::{Action, StepOutput};
 
 /// Forward-velocity shares tried, largest first; 0 (turn in place) is always safe.
 const SPEED_SHARES: [f32; 8] = [1.0, 0.85, 0.7, 0.55, 0.4, 0.25, 0.1, 0.0];

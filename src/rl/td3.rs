@@ -144,18 +144,7 @@ impl Td3 {
         let critic = MlpStack::new(2, &sizes(obs_dim + act_dim, 1), &mut rng, &ad);
         let nets = Td3Nets { actor_target: actor.valid(), critic_target: critic.valid(), actor, critic };
         let adam = AdamConfig::new().with_epsilon(cfg.adam_epsilon);
-        Self {
-            obs_dim,
-            act_dim,
-            device,
-            nets,
-            actor_optim: adam.init(),
-            critic_optim: adam.init(),
-            updates: 0,
-            rng,
-            staging: Vec::new(),
-            cfg,
-        }
+        Self { obs_dim, act_dim, device, nets, actor_optim: adam.init(), critic_optim: adam.init(), updates: 0, rng, staging: Vec::new(), cfg }
     }
 
     pub fn config(&self) -> &Td3Config {

@@ -94,8 +94,7 @@ pub struct StepEvents {
 /// Whether a robot disc of `radius` at `p` overlaps a wall or the pole.
 #[inline]
 pub fn collides(world: &World, p: Vec2, radius: f32) -> bool {
-    p.distance_squared(world.target) < (radius + world.target_radius).powi(2)
-        || world.wall_distance_within(p, radius) < radius
+    p.distance_squared(world.target) < (radius + world.target_radius).powi(2) || world.wall_distance_within(p, radius) < radius
 }
 
 /// The velocities actually applied for `cmd`: clipped to the limits, then rate-limited.

@@ -17,9 +17,11 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state, write_run_files, RunFiles};
-use crate::agent::shield::Shield;
+use super::{
+    Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state, write_run_files,
+};
 use crate::agent::flat::{ACT_DIM, FlatObserver, FlatPolicy, action_bounds, to_actions};
+use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
@@ -90,7 +92,12 @@ impl FlatTrainer {
     fn start(cfg: RunConfig, encoder_weights: Vec<u8>, device: &Device, resumes: u64) -> Result<Self> {
         let trained = TrainedVae::from_bytes(&encoder_weights, device, "(the run's encoder)")?;
         anyhow::ensure!(trained.grid == GridKind::Far, "the flat agent needs the far grid's encoder, got the {} one", trained.grid.name());
-        anyhow::ensure!(trained.config.size == cfg.sim.grids.far.size as usize, "the encoder reads {0}×{0} grids, the simulator makes {1}×{1}", trained.config.size, cfg.sim.grids.far.size);
+        anyhow::ensure!(
+            trained.config.size == cfg.sim.grids.far.size as usize,
+            "the encoder reads {0}×{0} grids, the simulator makes {1}×{1}",
+            trained.config.size,
+            cfg.sim.grids.far.size
+        );
         let encoder = GridEncoder::new(trained, device);
         let t = &cfg.run.train;
         let env = cfg.training_env()?;

@@ -47,11 +47,12 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files, RunFiles};
-use crate::agent::hrl::{
-    EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
-};
+use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files};
 use crate::agent::frontier::FrontierMapper;
+use crate::agent::hrl::{
+    EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act,
+    r_prog, reached,
+};
 use crate::agent::shield::Shield;
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
@@ -324,14 +325,22 @@ fn build_agent(cfg: &RunConfig, far: &[u8], near: &[u8], device: &Device, seed: 
     let encoder = |bytes: &[u8], kind: GridKind, size: u32| -> Result<GridEncoder> {
         let trained = TrainedVae::from_bytes(bytes, device, &format!("(the run's {} encoder)", kind.name()))?;
         anyhow::ensure!(trained.grid == kind, "expected the {} grid's encoder, got the {} one", kind.name(), trained.grid.name());
-        anyhow::ensure!(trained.config.size == size as usize, "the {} encoder reads {1}×{1} grids, the simulator makes {2}×{2}", kind.name(), trained.config.size, size);
+        anyhow::ensure!(
+            trained.config.size == size as usize,
+            "the {} encoder reads {1}×{1} grids, the simulator makes {2}×{2}",
+            kind.name(),
+            trained.config.size,
+            size
+        );
         Ok(GridEncoder::new(trained, device))
     };
     let far = encoder(far, GridKind::Far, cfg.sim.grids.far.size)?;
     let near = encoder(near, GridKind::Near, cfg.sim.grids.near.size)?;
     let robot = RobotParams::from_config(&cfg.sim);
     let frontier = cfg.run.hrl.l3_frontier.then(|| FrontierMapper::for_sim(&cfg.sim)).transpose()?;
-    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed).with_shield(Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin)?).with_frontier(frontier))
+    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed)
+        .with_shield(Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin)?)
+        .with_frontier(frontier))
 }
 
 impl HrlTrainer {
@@ -346,12 +355,15 @@ impl HrlTrainer {
         let env = cfg.training_env()?;
         let h = &cfg.run.hrl;
         let beams = env.obs().beams;
-        for (field, sectors) in [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)] {
+        for (field, sectors) in
+            [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)]
+        {
             anyhow::ensure!(sectors <= beams, "field `{field}` ({sectors}) must not exceed the lidar's {beams} beams");
         }
         let zf = agent.far.latent();
         // Each layer's transitions are shaped as its learner (`HrlAgent::new` says how).
-        let replay = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| ReplayBuffer::new(l.buffer_size, td3.obs_dim(), td3.act_dim()));
+        let replay =
+            [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| ReplayBuffer::new(l.buffer_size, td3.obs_dim(), td3.act_dim()));
         let n = t.envs;
         let mut trainer = Self {
             env,
@@ -735,7 +747,11 @@ impl HrlTrainer {
         load_p3(&reader, &mut t.agent, true).with_context(ctx)?;
         for (j, name) in ["p3.reached", "p3.not_reached"].into_iter().enumerate() {
             let ring = &mut t.p3_data[j];
-            anyhow::ensure!(state.p3_lens[j] <= ring.capacity && state.p3_heads[j] < ring.capacity, "{}: p3's samples do not fit `hrl.p3.buffer_size`", path.display());
+            anyhow::ensure!(
+                state.p3_lens[j] <= ring.capacity && state.p3_heads[j] < ring.capacity,
+                "{}: p3's samples do not fit `hrl.p3.buffer_size`",
+                path.display()
+            );
             let values = floats(&reader, name, state.p3_lens[j] * ring.width).with_context(ctx)?;
             ring.data[..values.len()].copy_from_slice(&values);
             (ring.len, ring.head) = (state.p3_lens[j], state.p3_heads[j]);

@@ -204,7 +204,10 @@ impl RunConfig {
 pub fn open_run(dir: &Path, file: &str, format: &str) -> Result<(RunConfig, Reader)> {
     let cfg = RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?;
     let path = dir.join(file);
-    let reader = std::fs::read(&path).context("cannot read the file").and_then(|raw| read_burnpack(raw, format)).with_context(|| format!("cannot load {}", path.display()))?;
+    let reader = std::fs::read(&path)
+        .context("cannot read the file")
+        .and_then(|raw| read_burnpack(raw, format))
+        .with_context(|| format!("cannot load {}", path.display()))?;
     Ok((cfg, reader))
 }
 
@@ -233,7 +236,11 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
     for (name, bytes) in f.encoders {
         write_atomic(&dir.join(name), bytes)?;
     }
-    let packed = Writer::new(f.checkpoint).with_metadata("format", f.checkpoint_format).with_metadata("state", &f.state).into_bytes().context("cannot encode the checkpoint")?;
+    let packed = Writer::new(f.checkpoint)
+        .with_metadata("format", f.checkpoint_format)
+        .with_metadata("state", &f.state)
+        .into_bytes()
+        .context("cannot encode the checkpoint")?;
     write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
     let policy = Writer::new(f.policy).with_metadata("format", f.policy_format).into_bytes().context("cannot encode the policy")?;
     write_atomic(&dir.join("policy.bpk"), &policy)?;
@@ -243,7 +250,8 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
 
 /// The JSON `state` metadata entry of a checkpoint read from `path`.
 pub fn read_state<T: serde::de::DeserializeOwned>(reader: &Reader, path: &Path) -> Result<T> {
-    serde_json::from_str(reader.metadata().get("state").with_context(|| format!("{}: no `state` entry", path.display()))?).with_context(|| format!("{}: invalid `state` entry", path.display()))
+    serde_json::from_str(reader.metadata().get("state").with_context(|| format!("{}: no `state` entry", path.display()))?)
+        .with_context(|| format!("{}: invalid `state` entry", path.display()))
 }
 
 /// The bytes of the run's encoder weights `file`, checked to load on `device`.

@@ -136,11 +136,15 @@ impl GridSet {
         let n = self.len();
         let (f, s) = (self.info.far_size, self.info.near_size);
         let entry = |name: &str, v: &[u8], shape: Vec<usize>| PackTensor::new(name.into(), DType::U8, shape, None, Bytes::from_bytes_vec(v.to_vec()));
-        let packed = Writer::new(vec![entry("far", &self.far, vec![n, GRID_CHANNELS, f, f]), entry("near", &self.near, vec![n, GRID_CHANNELS, s, s]), entry("world", &self.world, vec![n])])
-            .with_metadata("format", FORMAT)
-            .with_metadata("info", &serde_json::to_string(&self.info)?)
-            .into_bytes()
-            .context("cannot encode the grid dataset")?;
+        let packed = Writer::new(vec![
+            entry("far", &self.far, vec![n, GRID_CHANNELS, f, f]),
+            entry("near", &self.near, vec![n, GRID_CHANNELS, s, s]),
+            entry("world", &self.world, vec![n]),
+        ])
+        .with_metadata("format", FORMAT)
+        .with_metadata("info", &serde_json::to_string(&self.info)?)
+        .into_bytes()
+        .context("cannot encode the grid dataset")?;
         write_atomic(&Self::path(dir), &packed)
     }
 

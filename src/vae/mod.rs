@@ -16,14 +16,14 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use burn::module::{Module, ModuleMapper, Param};
-use rand::Rng;
-use rand_pcg::Pcg64Mcg;
 use burn::nn::conv::{Conv2d, Conv2dConfig, ConvTranspose2d, ConvTranspose2dConfig};
 use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
 use burn::store::burn_pack::Bytes;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::activation::{log_softmax, relu, softplus};
 use burn::tensor::{Device, Tensor, TensorData};
+use rand::Rng;
+use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use crate::sim::sensor::{FREE, GRID_CHANNELS, OCCUPIED, UNKNOWN};
@@ -81,7 +81,10 @@ impl VaeConfig {
     pub fn validate(&self) -> Result<()> {
         anyhow::ensure!(self.size >= 16 && self.size % 16 == 0, "field `model.size` must be a multiple of 16, got {}", self.size);
         anyhow::ensure!(self.latent > 0, "field `model.latent` must be >= 1");
-        anyhow::ensure!(self.channels.len() == CONV_LAYERS && self.channels.iter().all(|&c| c > 0), "field `model.channels` must list {CONV_LAYERS} positive widths");
+        anyhow::ensure!(
+            self.channels.len() == CONV_LAYERS && self.channels.iter().all(|&c| c > 0),
+            "field `model.channels` must list {CONV_LAYERS} positive widths"
+        );
         anyhow::ensure!(self.kernel >= 2 && self.kernel % 2 == 0, "field `model.kernel` must be even and >= 2, got {}", self.kernel);
         anyhow::ensure!(self.kl_tolerance >= 0.0, "field `model.kl_tolerance` must be >= 0");
         anyhow::ensure!(self.occupied_weight > 0.0, "field `model.occupied_weight` must be > 0");

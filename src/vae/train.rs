@@ -181,7 +181,13 @@ pub struct VaeTrainer {
 impl VaeTrainer {
     /// A fresh VAE for `data`, trained on `device` (plain; gradients are turned on here).
     pub fn new(cfg: VaeTrainConfig, data: &GridSet, device: &Device) -> Result<Self> {
-        anyhow::ensure!(data.size(cfg.grid) == cfg.model.size, "the dataset's {} grids are {} cells wide, the config's model.size is {}", cfg.grid.name(), data.size(cfg.grid), cfg.model.size);
+        anyhow::ensure!(
+            data.size(cfg.grid) == cfg.model.size,
+            "the dataset's {} grids are {} cells wide, the config's model.size is {}",
+            cfg.grid.name(),
+            data.size(cfg.grid),
+            cfg.model.size
+        );
         crate::rl::flush_subnormals();
         let mut rng = Pcg64Mcg::seed_from_u64(cfg.train.seed);
         Ok(Self {
@@ -234,7 +240,14 @@ impl VaeTrainer {
         let wall_s = t0.elapsed().as_secs_f64();
         let validation = evaluate(&self.vae.valid(), m, &data.batch(kind, &val), &self.device);
         self.epoch += 1;
-        self.history.push(EpochLog { epoch: self.epoch, train_recon: recon / batches as f64, train_kl: kl / batches as f64, validation, wall_s, grids_per_sec: done as f64 / wall_s });
+        self.history.push(EpochLog {
+            epoch: self.epoch,
+            train_recon: recon / batches as f64,
+            train_kl: kl / batches as f64,
+            validation,
+            wall_s,
+            grids_per_sec: done as f64 / wall_s,
+        });
         Ok(self.history.last().expect("just pushed"))
     }
 
@@ -252,12 +265,15 @@ impl VaeTrainer {
         self.vae.save_into(&mut store).context("cannot pack the VAE")?;
         let bytes = |name: &str, b: Bytes| PackTensor::new(name.into(), DType::U8, vec![b.len()], None, b);
         let state = State { epoch: self.epoch, rng: self.rng.clone(), history: self.history.clone(), dataset: self.dataset.clone() };
-        let packed = Writer::new(vec![bytes("vae", store.get_bytes().context("cannot pack the VAE")?), bytes("optim", self.optim.into_bytes().context("cannot pack Adam's state")?)])
-            .with_metadata("format", CHECKPOINT_FORMAT)
-            .with_metadata("config", &serde_json::to_string(&self.cfg)?)
-            .with_metadata("state", &serde_json::to_string(&state)?)
-            .into_bytes()
-            .context("cannot encode the checkpoint")?;
+        let packed = Writer::new(vec![
+            bytes("vae", store.get_bytes().context("cannot pack the VAE")?),
+            bytes("optim", self.optim.into_bytes().context("cannot pack Adam's state")?),
+        ])
+        .with_metadata("format", CHECKPOINT_FORMAT)
+        .with_metadata("config", &serde_json::to_string(&self.cfg)?)
+        .with_metadata("state", &serde_json::to_string(&state)?)
+        .into_bytes()
+        .context("cannot encode the checkpoint")?;
         write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
         write_atomic(&dir.join("metrics.csv"), self.metrics_csv().as_bytes())?;
         self.loss_chart().save(&dir.join("loss.png"))
@@ -286,20 +302,36 @@ impl VaeTrainer {
     }
 
     fn metrics_csv(&self) -> String {
-        let mut s = String::from("epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_target_recall,val_target_precision,val_cell_accuracy,wall_s,grids_per_sec\n");
+        let mut s = String::from(
+            "epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_target_recall,val_target_precision,val_cell_accuracy,wall_s,grids_per_sec\n",
+        );
         for h in &self.history {
             let v = &h.validation;
             let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:.4}"));
             s += &format!(
                 "{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.1},{:.1}\n",
-                h.epoch, h.train_recon, h.train_kl, v.recon_loss, v.kl, opt(v.occupied_iou), opt(v.target_recall), opt(v.target_precision), opt(v.cell_accuracy), h.wall_s, h.grids_per_sec
+                h.epoch,
+                h.train_recon,
+                h.train_kl,
+                v.recon_loss,
+                v.kl,
+                opt(v.occupied_iou),
+                opt(v.target_recall),
+                opt(v.target_precision),
+                opt(v.cell_accuracy),
+                h.wall_s,
+                h.grids_per_sec
             );
         }
         s
     }
 
     fn loss_chart(&self) -> Chart {
-        let series = |name: &str, color: [u8; 3], f: fn(&EpochLog) -> f64| Series { name: name.into(), color, points: self.history.iter().map(|h| (h.epoch as f64, f(h))).collect() };
+        let series = |name: &str, color: [u8; 3], f: fn(&EpochLog) -> f64| Series {
+            name: name.into(),
+            color,
+            points: self.history.iter().map(|h| (h.epoch as f64, f(h))).collect(),
+        };
         Chart {
             title: format!("{} VAE: loss per grid", self.cfg.grid.name()),
             x_label: "epoch".into(),

@@ -54,13 +54,7 @@ pub struct WorldParams {
 
 impl WorldParams {
     pub fn from_config(cfg: &Config, kind: WorldKind) -> Self {
-        Self {
-            kind,
-            config: cfg.world.clone(),
-            robot_radius: cfg.robot.radius,
-            reach_distance: cfg.reach_distance(),
-            curriculum: cfg.curriculum,
-        }
+        Self { kind, config: cfg.world.clone(), robot_radius: cfg.robot.radius, reach_distance: cfg.reach_distance(), curriculum: cfg.curriculum }
     }
 }
 

@@ -70,11 +70,7 @@ pub fn generate(cfg: &RoomsConfig, rng: &mut impl Rng) -> Layout {
         for axis in 0..2 {
             let side = 1 - axis;
             for at in [p.min[axis], p.max[axis]] {
-                let cuts: Vec<(f32, f32)> = openings
-                    .iter()
-                    .filter(|o| o.axis == axis && (o.at - at).abs() < 1e-5)
-                    .map(|o| (o.from, o.to))
-                    .collect();
+                let cuts: Vec<(f32, f32)> = openings.iter().filter(|o| o.axis == axis && (o.at - at).abs() < 1e-5).map(|o| (o.from, o.to)).collect();
                 for (a, b) in subtract((p.min[side] - half, p.max[side] + half), &cuts) {
                     let mut lo = Vec2::ZERO;
                     let mut hi = Vec2::ZERO;
@@ -98,10 +94,7 @@ fn draw_piece_size(cfg: &RoomsConfig, rng: &mut impl Rng) -> Vec2 {
         let l = rng.random_range(cfg.corridor_length_min..=cfg.corridor_length_max);
         if rng.random::<bool>() { Vec2::new(l, w) } else { Vec2::new(w, l) }
     } else {
-        Vec2::new(
-            rng.random_range(cfg.room_size_min..=cfg.room_size_max),
-            rng.random_range(cfg.room_size_min..=cfg.room_size_max),
-        )
+        Vec2::new(rng.random_range(cfg.room_size_min..=cfg.room_size_max), rng.random_range(cfg.room_size_min..=cfg.room_size_max))
     }
 }
 

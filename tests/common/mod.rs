@@ -50,7 +50,6 @@ pub fn box_world(w: f32, h: f32, extra: &[Rect], start: Vec2, target: Vec2) -> W
     }
 }
 
-
 /// A GPU sensor (host readback) with `worlds` uploaded, after one `sense` of `states`.
 pub fn gpu_sensed(cfg: &Config, ctx: &GpuContext, worlds: &[World], states: &[RobotState]) -> (GpuSensor, Observations) {
     let spec = SensorSpec::from_config(cfg).unwrap();
@@ -72,7 +71,6 @@ pub fn random_pose(world: &World, cfg: &Config, rng: &mut impl Rng) -> RobotStat
         }
     }
 }
-
 
 /// The GPU for a `gpu` test, or `None` (the test then skips, saying why). With
 /// `HRLNAV_REQUIRE_GPU=1` (as in CI, on lavapipe) a missing adapter fails the test instead.
@@ -126,7 +124,10 @@ pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &
     let cfg = dir.join("tiny.toml");
     std::fs::write(&cfg, config).unwrap();
     let run = dir.join("run");
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"]).spawn().unwrap();
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav"))
+        .args(["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"])
+        .spawn()
+        .unwrap();
     let t0 = Instant::now();
     while metric_steps(&run).len() < 4 {
         assert!(t0.elapsed() < Duration::from_secs(300), "no second checkpoint after 5 minutes");

@@ -10,7 +10,7 @@ use anyhow::Result;
 use glam::Vec2;
 use rayon::prelude::*;
 
-use super::{GridTable, HitClass, heading, NO_BEAM, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, UNKNOWN, cell_state};
+use super::{GridTable, HitClass, NO_BEAM, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, UNKNOWN, cell_state, heading};
 use crate::sim::robot::RobotState;
 use crate::world::World;
 use crate::world::geometry::ray_circle;
@@ -60,11 +60,7 @@ impl CpuSensor {
     pub fn fill_grid(table: &GridTable, ranges: &[f32], hits: &[u32], grid: &mut [f32]) {
         let (occupancy, target) = grid.split_at_mut(table.cells.len());
         for ((&(beam, r), occ), tgt) in table.cells.iter().zip(occupancy.iter_mut()).zip(target.iter_mut()) {
-            (*occ, *tgt) = if beam == NO_BEAM {
-                (UNKNOWN, 0.0)
-            } else {
-                cell_state(r, table.half_cell, ranges[beam as usize], hits[beam as usize])
-            };
+            (*occ, *tgt) = if beam == NO_BEAM { (UNKNOWN, 0.0) } else { cell_state(r, table.half_cell, ranges[beam as usize], hits[beam as usize]) };
         }
     }
 }
@@ -94,16 +90,13 @@ impl SensorBackend for CpuSensor {
             .for_each(|(i, (ranges, hits))| self.scan(&worlds[i], &states[i], ranges, hits));
         let t1 = Instant::now();
         let (ranges, hits) = (&obs.ranges, &obs.hits);
-        obs.far
-            .par_chunks_mut(obs.far_floats)
-            .zip(obs.near.par_chunks_mut(obs.near_floats))
-            .enumerate()
-            .filter(|(i, _)| rows.contains(*i))
-            .for_each(|(i, (far, near))| {
+        obs.far.par_chunks_mut(obs.far_floats).zip(obs.near.par_chunks_mut(obs.near_floats)).enumerate().filter(|(i, _)| rows.contains(*i)).for_each(
+            |(i, (far, near))| {
                 let (r, h) = (&ranges[i * b..(i + 1) * b], &hits[i * b..(i + 1) * b]);
                 Self::fill_grid(&self.far_table, r, h, far);
                 Self::fill_grid(&self.near_table, r, h, near);
-            });
+            },
+        );
         Ok(SensorTiming { raycast: t1 - t0, grids: t1.elapsed(), readback: Default::default() })
     }
 }

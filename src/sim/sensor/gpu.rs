@@ -152,10 +152,7 @@ impl GpuSensor {
     pub fn new(spec: SensorSpec, ctx: GpuContext, readback: GridReadback) -> Result<Self> {
         let device = &ctx.device;
         let pipeline = |label: &str, source: &str, entry: &str| {
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(label),
-                source: wgpu::ShaderSource::Wgsl(source.into()),
-            });
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(label), source: wgpu::ShaderSource::Wgsl(source.into()) });
             device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(label),
                 layout: None,
@@ -171,11 +168,8 @@ impl GpuSensor {
         let beam_dirs = spec.lidar.beam_directions();
         let far_table = GridTable::new(&spec.far, &spec.lidar);
         let near_table = GridTable::new(&spec.near, &spec.lidar);
-        let table: Vec<GpuGridCell> =
-            far_table.cells.iter().chain(&near_table.cells).map(|&(beam, r)| GpuGridCell { beam, r }).collect();
-        let init = |label: &str, contents: &[u8], usage| {
-            device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
-        };
+        let table: Vec<GpuGridCell> = far_table.cells.iter().chain(&near_table.cells).map(|&(beam, r)| GpuGridCell { beam, r }).collect();
+        let init = |label: &str, contents: &[u8], usage| device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage });
         let beam_dirs = init("beam directions", bytemuck::cast_slice(&beam_dirs), wgpu::BufferUsages::STORAGE);
         let table = init("grid cell table", bytemuck::cast_slice(&table), wgpu::BufferUsages::STORAGE);
         let base_params = SenseParams {
@@ -188,11 +182,7 @@ impl GpuSensor {
             far_half_cell: far_table.half_cell,
             near_half_cell: near_table.half_cell,
         };
-        let params = init(
-            "sense parameters",
-            bytemuck::bytes_of(&base_params),
-            wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        );
+        let params = init("sense parameters", bytemuck::bytes_of(&base_params), wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
         Ok(Self { spec, ctx, readback, lidar, grid, params, beam_dirs, table, base_params, batch: None, row_list: Vec::new(), poses: Vec::new() })
     }
 
@@ -206,10 +196,7 @@ impl GpuSensor {
     pub fn grid_tensors(&self) -> Result<(burn::Tensor<4>, burn::Tensor<4>)> {
         let Some(batch) = self.batch.as_ref() else { bail!("GPU sensor: no grids before the first sense") };
         let shape = |g: &super::GridSpec| [batch.n, super::GRID_CHANNELS, g.size as usize, g.size as usize];
-        Ok((
-            self.ctx.tensor_from_buffer(&batch.far, 0, shape(&self.spec.far))?,
-            self.ctx.tensor_from_buffer(&batch.near, 0, shape(&self.spec.near))?,
-        ))
+        Ok((self.ctx.tensor_from_buffer(&batch.far, 0, shape(&self.spec.far))?, self.ctx.tensor_from_buffer(&batch.near, 0, shape(&self.spec.near))?))
     }
 
     /// Allocates the buffers of `n` envs whose world slots hold `cells_per_env` cell
@@ -263,41 +250,14 @@ impl GpuSensor {
             })
         });
         let bind = |label: &str, pipeline: &wgpu::ComputePipeline, buffers: &[&wgpu::Buffer]| {
-            let entries: Vec<_> = buffers
-                .iter()
-                .enumerate()
-                .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
-                .collect();
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
+            let entries: Vec<_> =
+                buffers.iter().enumerate().map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() }).collect();
+            device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &pipeline.get_bind_group_layout(0), entries: &entries })
         };
         // Binding order as declared in lidar.wgsl and grid.wgsl.
-        let lidar_bind = bind(
-            "lidar bindings",
-            &self.lidar,
-            &[&self.params, &rows, &worlds, &cell_start, &items, &poses, &self.beam_dirs, &ranges, &hits],
-        );
+        let lidar_bind = bind("lidar bindings", &self.lidar, &[&self.params, &rows, &worlds, &cell_start, &items, &poses, &self.beam_dirs, &ranges, &hits]);
         let grid_bind = bind("grid bindings", &self.grid, &[&self.params, &rows, &self.table, &ranges, &hits, &far, &near]);
-        Ok(Batch {
-            n,
-            cells_per_env,
-            items_per_env,
-            rows,
-            worlds,
-            cell_start,
-            items,
-            poses,
-            ranges,
-            hits,
-            far,
-            near,
-            staging,
-            lidar_bind,
-            grid_bind,
-        })
+        Ok(Batch { n, cells_per_env, items_per_env, rows, worlds, cell_start, items, poses, ranges, hits, far, near, staging, lidar_bind, grid_bind })
     }
 
     fn upload_world(&self, batch: &Batch, i: usize, world: &World) {
@@ -402,14 +362,9 @@ impl SensorBackend for GpuSensor {
 
     fn worlds_changed(&mut self, worlds: &[World], rows: Rows) -> Result<()> {
         let slot_need = |w: &World| (w.accel.cell_start.len() as u32, w.accel.items.len() as u32);
-        let (cells, items) = (0..worlds.len())
-            .filter(|&i| rows.contains(i))
-            .map(|i| slot_need(&worlds[i]))
-            .fold((0, 0), |(c, s), (c2, s2)| (c.max(c2), s.max(s2)));
-        let fits = self
-            .batch
-            .as_ref()
-            .is_some_and(|b| b.n == worlds.len() && cells <= b.cells_per_env && items <= b.items_per_env);
+        let (cells, items) =
+            (0..worlds.len()).filter(|&i| rows.contains(i)).map(|i| slot_need(&worlds[i])).fold((0, 0), |(c, s), (c2, s2)| (c.max(c2), s.max(s2)));
+        let fits = self.batch.as_ref().is_some_and(|b| b.n == worlds.len() && cells <= b.cells_per_env && items <= b.items_per_env);
         if fits {
             let batch = self.batch.as_ref().expect("checked");
             for (i, w) in worlds.iter().enumerate().filter(|(i, _)| rows.contains(*i)) {

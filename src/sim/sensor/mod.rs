@@ -196,11 +196,7 @@ pub struct SensorSpec {
 
 impl SensorSpec {
     pub fn from_config(cfg: &Config) -> Result<Self> {
-        Ok(Self {
-            lidar: LidarSpec::from_config(&cfg.lidar)?,
-            far: GridSpec::from_config(&cfg.grids.far),
-            near: GridSpec::from_config(&cfg.grids.near),
-        })
+        Ok(Self { lidar: LidarSpec::from_config(&cfg.lidar)?, far: GridSpec::from_config(&cfg.grids.far), near: GridSpec::from_config(&cfg.grids.near) })
     }
 }
 
