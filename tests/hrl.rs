@@ -1,8 +1,7 @@
 //! The hierarchy: `f_1`, `f_2` follow a goal through the robot's own odometry exactly as
 //! the world frame says it moved; `d_i`, `r_prog` and `r_act` are what the paper defines;
 //! the layers act on their own time scales, batched over only the envs that need them;
-//! hindsight actions are what the layer below achieved; `p3` learns; a run killed with
-//! SIGKILL resumes, and `eval` / `render` read it.
+//! `p3` learns; a run killed with SIGKILL resumes, and `eval` / `render` read it.
 
 mod common;
 
@@ -153,7 +152,7 @@ fn the_layers_act_on_their_own_time_scales() {
 }
 
 #[test]
-fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved() {
+fn actions_map_to_goals_and_subgoals_within_range() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap();
     let (s, robot) = (&cfg.run.hrl, RobotParams::from_config(&cfg.sim));
     assert!((s.goal(&[1.0, 1.0]).length() - 1.0).abs() < 1e-6, "goals stay within 1 m");
@@ -161,14 +160,6 @@ fn actions_map_to_goals_within_range_and_hindsight_actions_are_what_was_achieved
     let sub = s.subgoal(&[0.0, -1.0, 1.0], &robot);
     assert!((sub.position - Vec2::new(0.0, -0.3)).length() < 1e-6 && (sub.velocity - robot.v_max).abs() < 1e-6);
     assert_eq!(s.subgoal(&[0.0, 0.0, -1.0], &robot).velocity, robot.v_min);
-    assert_eq!(s.hindsight_goal_action(Vec2::new(0.5, -2.0)), [0.5, -1.0]);
-    // 0.15 m in 3 steps of 0.2 s is 0.25 m/s, the middle of [0, 0.5].
-    let achieved = Motion { translation: Vec2::new(0.15, 0.0), rotation: 0.3 };
-    let h = s.hindsight_subgoal_action(achieved, 3, &robot);
-    assert!((h[0] - 0.5).abs() < 1e-6 && h[1].abs() < 1e-6 && h[2].abs() < 1e-5, "{h:?}");
-    // The hindsight action, issued, names the achieved position again.
-    let again = s.subgoal(&h, &robot);
-    assert!((again.position - achieved.translation).length() < 1e-6);
 }
 
 #[test]

@@ -382,20 +382,6 @@ impl HrlSettings {
         }
     }
 
-    /// Hindsight action of L3: the displacement the layers below achieved, normalised.
-    pub fn hindsight_goal_action(&self, achieved: Vec2) -> [f32; L3_ACT] {
-        let a = (achieved / self.goal_range).clamp(Vec2::splat(-1.0), Vec2::splat(1.0));
-        [a.x, a.y]
-    }
-
-    /// Hindsight action of L2: the displacement L1 achieved and its mean speed over `steps`.
-    pub fn hindsight_subgoal_action(&self, achieved: Motion, steps: u32, robot: &RobotParams) -> [f32; L2_ACT] {
-        let a = (achieved.translation / self.subgoal_range).clamp(Vec2::splat(-1.0), Vec2::splat(1.0));
-        let speed = achieved.translation.length() / (steps.max(1) as f32 * robot.dt);
-        let v = (2.0 * (speed - robot.v_min) / (robot.v_max - robot.v_min) - 1.0).clamp(-1.0, 1.0);
-        [a.x, a.y, v]
-    }
-
     /// L1's observation of `subgoal` after `motion`.
     pub fn l1_obs(&self, subgoal: Subgoal, motion: Motion, robot: &RobotParams) -> [f32; L1_OBS] {
         let [x, y, v] = f1(subgoal, motion);

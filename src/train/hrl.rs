@@ -1,33 +1,21 @@
 //! [`HrlTrainer`]: the three-layer hierarchy trained on N parallel envs, TD3 on every layer,
-//! HAC-style (Levy et al. 2019), batched rather than recursive.
-//!
-//! Every low-level step, top to bottom:
+//! HAC-style (Levy et al. 2019), batched rather than recursive. [`HrlTrainer::vec_step`] reads
+//! top to bottom:
 //! 1. [`HrlAgent::act`]: L3 issues goals to the envs whose goal ended, L2 subgoals to those
 //!    whose subgoal ended (one forward pass over only those rows), L1 acts for all; each
 //!    with Gaussian noise or a share of uniform actions (uniform during its warm-up),
 //!    except below a tested (sub)goal.
 //! 2. The simulator steps; [`EnvLayers::advance`] follows the odometry and says which
 //!    subgoals and goals ended.
-//! 3. Transitions, with `r_env` summed over the steps a higher action spanned:
-//!    - L1 every step: `prog1 → prog1'`, reward `r_prog`, terminal on `d1` or termination;
-//!    - L2 when its subgoal ended: reward `r_env + r_prog` (towards the goal), terminal on
-//!      `d2` or termination; the action replaced by what L1 achieved (hindsight action);
-//!    - L3 when its goal ended: reward `r_env + r_act`, terminal on termination; the action
-//!      replaced by what L2 achieved.
-//!    - Hindsight goals: a missed subgoal's L1 steps (a missed goal's L2 transitions) are
-//!      stored again with the position actually reached as their (sub)goal, `r_prog`
-//!      recomputed.
-//!    - A (sub)goal whose span ended in a collision is stored with the action as issued
-//!      too: the hindsight action stops at the wall, and without the issued one the critic
-//!      never learns that (sub)goals inside walls end episodes (measured in mazes: 220 of
-//!      270 evaluation collisions happened under a subgoal within the robot's radius of a
-//!      wall, 2.5 % of all subgoals).
-//!    - A tested (sub)goal that was missed adds a `test_penalty` transition, terminal.
-//!    - Hindsight transitions stop for good once a layer's running reward passes its
-//!      `hindsight_until`.
+//! 3. Each layer whose span ended stores its transitions ([`hac`](super::hac) says which
+//!    kinds, with `r_env` summed over the steps the span covered): L1 every step, L2 where its
+//!    subgoal ended, L3 where its goal ended; and the layer below stores hindsight goals for
+//!    the (sub)goal it missed.
 //! 4. `p3` collects the far latents of every episode's final observation (reached when the
 //!    episode succeeded), of L3's observations and of a few random running envs per step
-//!    (never reached: reaching ends the episode) and learns on balanced batches; each layer makes `updates_per_transition` updates per transition it collected.
+//!    (never reached: reaching ends the episode).
+//! 5. Each layer's [`Learner`] makes the updates its transitions bought
+//!    (`updates_per_transition` each); `p3` learns on balanced batches.
 //!
 //! Collision or target ends the episode for all three layers with the terminal flag; a
 //! time-out bootstraps. With `train.collisions_end_episodes = false` (beyond the paper) a
@@ -41,17 +29,16 @@ use anyhow::{Context, Result};
 use burn::store::burn_pack::{Bytes, Reader, Tensor as PackTensor};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
-use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
+use super::hac::{self, GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, span_transitions};
 use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files};
 use crate::agent::frontier::FrontierMapper;
 use crate::agent::hrl::{
-    EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act,
-    r_prog, reached,
+    DetectorCounts, EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, last_odometry, r_act, r_prog,
 };
 use crate::agent::shield::Shield;
 use crate::render::chart::{Chart, Series};
@@ -86,8 +73,8 @@ fn layer_settings(s: &HrlSettings, layer: Layer) -> &LayerSettings {
     [&s.l1, &s.l2, &s.l3][idx(layer)]
 }
 
-/// A higher layer's transition in progress: its observation and action at issue, `r_env`
-/// so far, and (L2) the goal's motion when the subgoal was issued.
+/// A higher layer's action in progress: its observation and action at issue, `r_env` so far,
+/// and (L2) the goal's motion when the subgoal was issued.
 #[derive(Debug, Clone, Default)]
 struct Pending {
     obs: Vec<f32>,
@@ -96,26 +83,90 @@ struct Pending {
     goal_motion_at_issue: Motion,
 }
 
-/// One L1 step of the current subgoal, for hindsight goals.
-#[derive(Debug, Clone, Copy)]
-struct L1Step {
-    before: Motion,
-    after: Motion,
-    action: [f32; 2],
-    terminated: bool,
+/// One env's actions in progress above L1, and the transitions the layer below stored under
+/// each so far (for hindsight goals).
+#[derive(Debug, Clone, Default)]
+struct Spans {
+    goal: Pending,
+    subgoal: Pending,
+    /// L2's transitions under the current goal.
+    under_goal: Vec<SpanStep>,
+    /// L1's transitions under the current subgoal.
+    under_subgoal: Vec<SpanStep>,
 }
 
-/// One L2 transition of the current goal, for hindsight goals.
+/// One layer's learning beside its TD3 networks (the agent holds those: acting needs them):
+/// its replay, the updates it is owed, its running reward, whether it still collects
+/// hindsight transitions, and its share of the metrics window.
 #[derive(Debug, Clone)]
-struct L2Step {
-    /// L2's sensing (near latent and lidar sectors) where the subgoal was issued and where it ended.
-    sensing_before: Vec<f32>,
-    sensing_after: Vec<f32>,
-    before: Motion,
-    after: Motion,
-    action: [f32; L2_ACT],
-    r_env: f32,
-    terminated: bool,
+struct Learner {
+    settings: LayerSettings,
+    replay: ReplayBuffer,
+    /// Updates owed (fractions of `updates_per_transition` accumulate).
+    credit: f32,
+    /// Running mean reward per transition (`None` before the first).
+    running: Option<f32>,
+    hindsight: bool,
+    window: LayerWindow,
+}
+
+impl Learner {
+    fn new(settings: &LayerSettings, td3: &Td3) -> Self {
+        Self {
+            settings: settings.clone(),
+            replay: ReplayBuffer::new(settings.buffer_size, td3.obs_dim(), td3.act_dim()),
+            credit: 0.0,
+            running: None,
+            hindsight: true,
+            window: LayerWindow::default(),
+        }
+    }
+
+    /// The layer acts uniformly at random until its replay holds `learning_starts` transitions.
+    fn warming_up(&self) -> bool {
+        self.replay.len() < self.settings.learning_starts
+    }
+
+    /// Stores `t`, owes its updates, and follows the running reward, which ends hindsight
+    /// transitions for good once it passes `hindsight_until`.
+    fn store(&mut self, t: &Transition) {
+        self.replay.push(&t.obs, &t.action, &[t.reward], &t.next, &[t.terminal]);
+        self.credit += self.settings.updates_per_transition;
+        self.window.transitions += 1;
+        self.window.reward_sum += t.reward as f64;
+        let r = self.running.map_or(t.reward, |m| m + RUNNING_RATE * (t.reward - m));
+        self.running = Some(r);
+        if let Some(level) = self.settings.hindsight_until {
+            self.hindsight &= r < level;
+        }
+    }
+
+    fn store_all(&mut self, transitions: Vec<Transition>) {
+        transitions.iter().for_each(|t| self.store(t));
+    }
+
+    /// The updates owed, on `td3`, once the replay holds a batch and the warm-up is over (owed
+    /// updates lapse before); how many were made.
+    fn learn(&mut self, td3: &mut Td3) -> u64 {
+        if self.replay.len() < self.settings.learning_starts.max(td3.cfg.batch_size) {
+            self.credit = 0.0;
+            return 0;
+        }
+        let mut made = 0;
+        while self.credit >= 1.0 {
+            self.credit -= 1.0;
+            let l = td3.update(&self.replay);
+            let w = &mut self.window;
+            w.updates += 1;
+            w.critic_sum += l.critic as f64;
+            if let Some(a) = l.actor {
+                w.actor_sum += a as f64;
+                w.actor_n += 1;
+            }
+            made += 1;
+        }
+        made
+    }
 }
 
 /// Latents of one class for `p3`, a ring.
@@ -283,20 +334,11 @@ pub struct HrlTrainer {
     env: VecEnv,
     pub agent: HrlAgent,
     encoder_bytes: [Vec<u8>; 2],
-    replay: [ReplayBuffer; 3],
-    /// Updates owed to each layer (fractions of `updates_per_transition` accumulate).
-    credit: [f32; 3],
-    /// Running mean reward per transition of each layer (`None` before the first).
-    running: [Option<f32>; 3],
-    /// Whether each layer still collects hindsight transitions.
-    hindsight: [bool; 3],
+    /// L1, L2, L3.
+    learners: [Learner; 3],
     layers: Vec<EnvLayers>,
-    pending2: Vec<Pending>,
-    pending3: Vec<Pending>,
-    history1: Vec<Vec<L1Step>>,
-    history2: Vec<Vec<L2Step>>,
-    /// `p3`'s samples: reached, not reached.
-    p3_data: [LatentRing; 2],
+    spans: Vec<Spans>,
+    p3: P3Samples,
     /// Exploration, tests and `p3`'s batches.
     rng: Pcg64Mcg,
     pub steps: u64,
@@ -304,12 +346,33 @@ pub struct HrlTrainer {
     pub curriculum: Curriculum,
     pub log: Vec<HrlRow>,
     window: Window,
-    layer_window: [LayerWindow; 3],
-    p3_window: (f64, u64, crate::agent::hrl::DetectorCounts),
     window_start: Instant,
     wall_before: f64,
     started: Instant,
     resumes: u64,
+}
+
+/// `p3`'s samples (reached, not reached) and its share of the metrics window: loss sum,
+/// updates, and its decisions on the new samples before it learnt from them.
+#[derive(Debug, Clone)]
+struct P3Samples {
+    rings: [LatentRing; 2],
+    loss_sum: f64,
+    updates: u64,
+    counts: DetectorCounts,
+}
+
+impl P3Samples {
+    /// A new sample, first scored against its label.
+    fn add(&mut self, p3: &P3, latent: &[f32], reached: bool) {
+        self.counts.add(p3.fires(latent)[0], reached);
+        self.rings[if reached { 0 } else { 1 }].push(latent);
+    }
+
+    /// The window's columns start again.
+    fn new_window(&mut self) {
+        (self.loss_sum, self.updates, self.counts) = (0.0, 0, DetectorCounts::default());
+    }
 }
 
 fn layer_agent(agent: &mut HrlAgent, layer: Layer) -> &mut Td3 {
@@ -361,30 +424,25 @@ impl HrlTrainer {
             anyhow::ensure!(sectors <= beams, "field `{field}` ({sectors}) must not exceed the lidar's {beams} beams");
         }
         let zf = agent.far.latent();
-        // Each layer's transitions are shaped as its learner (`HrlAgent::new` says how).
-        let replay =
-            [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| ReplayBuffer::new(l.buffer_size, td3.obs_dim(), td3.act_dim()));
+        let learners = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| Learner::new(l, td3));
         let n = t.envs;
         let mut trainer = Self {
             env,
-            replay,
-            credit: [0.0; 3],
-            running: [None; 3],
-            hindsight: [true; 3],
+            learners,
             layers: vec![EnvLayers::default(); n],
-            pending2: vec![Pending::default(); n],
-            pending3: vec![Pending::default(); n],
-            history1: vec![Vec::new(); n],
-            history2: vec![Vec::new(); n],
-            p3_data: [LatentRing::new(h.p3.buffer_size, zf), LatentRing::new(h.p3.buffer_size, zf)],
+            spans: vec![Spans::default(); n],
+            p3: P3Samples {
+                rings: [LatentRing::new(h.p3.buffer_size, zf), LatentRing::new(h.p3.buffer_size, zf)],
+                loss_sum: 0.0,
+                updates: 0,
+                counts: DetectorCounts::default(),
+            },
             rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
             steps: 0,
             episodes: 0,
             curriculum: Curriculum::new(&cfg.run.schedule),
             log: Vec::new(),
             window: Window::default(),
-            layer_window: Default::default(),
-            p3_window: Default::default(),
             window_start: Instant::now(),
             wall_before: 0.0,
             started: Instant::now(),
@@ -406,59 +464,43 @@ impl HrlTrainer {
         Ok(())
     }
 
-    /// Stores one transition of `layer` and follows its running reward.
-    fn push(&mut self, layer: Layer, obs: &[f32], action: &[f32], reward: f32, next: &[f32], terminal: bool) {
-        let k = idx(layer);
-        self.replay[k].push(obs, action, &[reward], next, &[terminal]);
-        self.credit[k] += layer_settings(&self.cfg.run.hrl, layer).updates_per_transition;
-        let w = &mut self.layer_window[k];
-        w.transitions += 1;
-        w.reward_sum += reward as f64;
-        let r = self.running[k].map_or(reward, |m| m + RUNNING_RATE * (reward - m));
-        self.running[k] = Some(r);
-        if let Some(level) = layer_settings(&self.cfg.run.hrl, layer).hindsight_until {
-            self.hindsight[k] &= r < level;
-        }
-    }
-
     /// One low-level vec step, its transitions and the updates they bought.
     fn vec_step(&mut self) -> Result<()> {
-        let n = self.env.len();
-        let s = self.cfg.run.hrl.clone();
-        let robot = self.agent.robot.clone();
-        let warm_up = [0, 1, 2].map(|k| self.replay[k].len() < layer_settings(&s, LAYERS[k]).learning_starts);
+        let Self { cfg, env, agent, learners, layers, spans, p3, rng, window, steps, episodes, curriculum, .. } = self;
+        let s = &cfg.run.hrl;
+        let robot = &agent.robot;
+        let n = env.len();
+        let zf = agent.far.latent();
+        let [d1, d2, d3] = [0, 1, 2].map(|k| learners[k].replay.obs_dim());
+        let [a1, a2, a3] = [0, 1, 2].map(|k| learners[k].replay.act_dim());
 
-        // 1. The layers act.
+        // 1. The layers act; each issued goal and subgoal starts its span.
         let t_encode = Instant::now();
         let mut actions = vec![Default::default(); n];
-        let issued = {
-            let mut explorer = Explorer { rng: &mut self.rng, settings: &s, warm_up };
-            self.agent.act(&mut self.layers, self.env.obs(), &mut explorer, &mut actions)
-        };
-        let (d3, zf) = (self.replay[2].obs_dim(), self.agent.far.latent());
+        let warm_up = learners.each_ref().map(Learner::warming_up);
+        let issued = agent.act(layers, env.obs(), &mut Explorer { rng, settings: s, warm_up }, &mut actions);
         for (k, &i) in issued.goal_rows.iter().enumerate() {
             let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
-            self.pending3[i] = Pending { obs: obs.to_vec(), action: issued.l3_action[k * L3_ACT..(k + 1) * L3_ACT].to_vec(), ..Default::default() };
-            self.history2[i].clear();
+            spans[i].goal = Pending { obs: obs.to_vec(), action: issued.l3_action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
+            spans[i].under_goal.clear();
             // L3 never acts where the target is reached (that ends the episode).
-            self.p3_sample(&obs[..zf], false);
+            p3.add(&agent.p3, &obs[..zf], false);
         }
-        let d2 = self.replay[1].obs_dim();
         for (k, &i) in issued.sub_rows.iter().enumerate() {
-            self.pending2[i] = Pending {
+            spans[i].subgoal = Pending {
                 obs: issued.l2_obs[k * d2..(k + 1) * d2].to_vec(),
-                action: issued.l2_action[k * L2_ACT..(k + 1) * L2_ACT].to_vec(),
+                action: issued.l2_action[k * a2..(k + 1) * a2].to_vec(),
                 r_env: 0.0,
-                goal_motion_at_issue: self.layers[i].goal_motion,
+                goal_motion_at_issue: layers[i].goal_motion,
             };
-            self.history1[i].clear();
+            spans[i].under_subgoal.clear();
         }
-        self.window.encode_s += t_encode.elapsed().as_secs_f64();
+        window.encode_s += t_encode.elapsed().as_secs_f64();
 
         // 2. The simulator steps.
         let t_sim = Instant::now();
-        let out = self.env.step(&actions)?;
-        self.window.sim_s += t_sim.elapsed().as_secs_f64();
+        let out = env.step(&actions)?;
+        window.sim_s += t_sim.elapsed().as_secs_f64();
         let terminated = out.terminated.to_vec();
         let r_env = out.reward.to_vec();
         let ended: Vec<bool> = out.info.iter().map(|i| i.is_some()).collect();
@@ -482,87 +524,121 @@ impl HrlTrainer {
         let running: Vec<usize> = (0..n).filter(|&i| !ended[i]).collect();
         if !running.is_empty() && s.p3.negatives_per_step > 0 {
             let t_encode = Instant::now();
-            let rows: Vec<usize> = (0..s.p3.negatives_per_step).map(|_| running[self.rng.random_range(0..running.len())]).collect();
-            let latents = self.agent.far.encode(&gather(&out.obs.far, ff, &rows));
-            for latent in latents.chunks_exact(self.agent.far.latent()) {
-                self.p3_sample(latent, false);
+            let rows: Vec<usize> = (0..s.p3.negatives_per_step).map(|_| running[rng.random_range(0..running.len())]).collect();
+            let latents = agent.far.encode(&gather(&out.obs.far, ff, &rows));
+            for latent in latents.chunks_exact(zf) {
+                p3.add(&agent.p3, latent, false);
             }
-            self.window.encode_s += t_encode.elapsed().as_secs_f64();
+            window.encode_s += t_encode.elapsed().as_secs_f64();
         }
 
-        // 3. L1's transitions, every env.
+        // 3. L1 stores its step, every env: its span is one step.
         let mut adv = Vec::with_capacity(n);
         for i in 0..n {
-            let before = self.layers[i].sub_motion;
+            let before = layers[i].sub_motion;
             // A collision ends the (sub)goal under it even where the episode goes on.
-            let a = self.layers[i].advance(odometry[i], ended[i] || collided[i], &s);
-            let e = self.layers[i];
+            let a = layers[i].advance(odometry[i], ended[i] || collided[i], s);
+            let e = layers[i];
             // A (sub)goal issued inside its threshold would make r_prog's normalisation explode.
-            let reward = r_prog(a.prog1_before, a.prog1_after, e.subgoal.position.length().max(s.subgoal_threshold), a.d1, s.prog_bonus);
-            let next = s.l1_obs(e.subgoal, e.sub_motion, &robot);
-            let action: [f32; 2] = issued.l1_action[2 * i..2 * i + 2].try_into().expect("2 floats");
-            self.push(Layer::L1, &issued.l1_obs[L1_OBS * i..L1_OBS * (i + 1)], &action, reward, &next, terminated[i] || a.d1);
-            self.history1[i].push(L1Step { before, after: e.sub_motion, action, terminated: terminated[i] });
-            self.pending2[i].r_env += r_env[i];
-            self.pending3[i].r_env += r_env[i];
+            let progress = r_prog(a.prog1_before, a.prog1_after, e.subgoal.position.length().max(s.subgoal_threshold), a.d1, s.prog_bonus);
+            let action = &issued.l1_action[a1 * i..a1 * (i + 1)];
+            let end = SpanEnd {
+                obs: &issued.l1_obs[d1 * i..d1 * (i + 1)],
+                next: &s.l1_obs(e.subgoal, e.sub_motion, robot),
+                issued: action,
+                achieved: action,
+                reward: hac::reward(Layer::L1, r_env[i], progress),
+                done: a.d1,
+                terminated: terminated[i],
+                collided: collided[i],
+                tested: false,
+                reached: a.d1,
+            };
+            learners[0].store_all(span_transitions(&end, false, s.test_penalty));
+            let step = SpanStep {
+                before,
+                after: e.sub_motion,
+                action: action.to_vec(),
+                r_env: r_env[i],
+                terminated: terminated[i],
+                sensing_before: Vec::new(),
+                sensing_after: Vec::new(),
+            };
+            spans[i].under_subgoal.push(step);
+            spans[i].subgoal.r_env += r_env[i];
+            spans[i].goal.r_env += r_env[i];
             adv.push(a);
         }
 
-        // 4. L2's transitions where the subgoal ended.
+        // 4. L2 stores its span where the subgoal ended; L1 its hindsight goals where it missed.
         let t_encode = Instant::now();
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
-        let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
+        let sensing = agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
-        let l3_next = self.agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, &self.layers, &goal_rows);
-        self.window.encode_s += t_encode.elapsed().as_secs_f64();
-        let zs = self.agent.l2_sensing_dim();
+        let l3_next = agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, layers, &goal_rows);
+        window.encode_s += t_encode.elapsed().as_secs_f64();
+        let zs = agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {
-            let (a, e, p) = (adv[i], self.layers[i], self.pending2[i].clone());
+            let (a, e, p) = (adv[i], layers[i], &spans[i].subgoal);
             let sensing_after = &sensing[k * zs..(k + 1) * zs];
-            let next = [sensing_after, &s.l2_extra(a.prog2)[..]].concat();
-            let reward = p.r_env + r_prog(e.prog2_at_subgoal, a.prog2, e.goal.length().max(s.goal_threshold), a.d2, s.prog_bonus);
-            let action = if self.hindsight[1] { s.hindsight_subgoal_action(e.sub_motion, e.steps_used, &robot).to_vec() } else { p.action.clone() };
-            self.push(Layer::L2, &p.obs, &action, reward, &next, terminated[i] || a.d2);
-            if collided[i] && self.hindsight[1] {
-                // The hindsight action stops at the wall; the subgoal L2 issued, usually
-                // inside it, must carry the collision too, or the actor keeps choosing it.
-                self.push(Layer::L2, &p.obs, &p.action, reward, &next, terminated[i]);
-            }
-            if e.sub_testing && !a.d1 && !terminated[i] {
-                self.push(Layer::L2, &p.obs, &p.action, s.test_penalty, &next, true);
-            }
-            if self.hindsight[0] && !a.d1 {
-                self.hindsight_subgoal(i, e.sub_motion.translation, e.subgoal.velocity, &robot);
-            }
-            self.history2[i].push(L2Step {
-                sensing_before: p.obs[..zs].to_vec(),
-                sensing_after: sensing_after.to_vec(),
+            let progress = r_prog(e.prog2_at_subgoal, a.prog2, e.goal.length().max(s.goal_threshold), a.d2, s.prog_bonus);
+            let end = SpanEnd {
+                obs: &p.obs,
+                next: &[sensing_after, &s.l2_extra(a.prog2)[..]].concat(),
+                issued: &p.action,
+                achieved: &hindsight_subgoal_action(e.sub_motion, e.steps_used, s.subgoal_range, robot),
+                reward: hac::reward(Layer::L2, p.r_env, progress),
+                done: a.d2,
+                terminated: terminated[i],
+                collided: collided[i],
+                tested: e.sub_testing,
+                reached: a.d1,
+            };
+            let stored = span_transitions(&end, learners[1].hindsight, s.test_penalty);
+            let step = SpanStep {
                 before: p.goal_motion_at_issue,
                 after: e.goal_motion,
-                action: action.try_into().expect("3 floats"),
+                action: stored[0].action.clone(),
                 r_env: p.r_env,
                 terminated: terminated[i],
+                sensing_before: p.obs[..zs].to_vec(),
+                sensing_after: sensing_after.to_vec(),
+            };
+            learners[1].store_all(stored);
+            let achieved = Subgoal { position: e.sub_motion.translation, velocity: e.subgoal.velocity };
+            let rule = GoalRule { threshold: s.subgoal_threshold, bonus: s.prog_bonus };
+            let relabelled = hindsight_goals(Layer::L1, &spans[i].under_subgoal, achieved.position, rule, learners[0].hindsight, !a.d1, |m| {
+                s.l1_obs(achieved, m, robot).to_vec()
             });
+            learners[0].store_all(relabelled);
+            spans[i].under_goal.push(step);
         }
 
-        // 5. L3's transitions where the goal ended; p3's samples of final observations.
+        // 5. L3 stores its span where the goal ended; L2 its hindsight goals where it missed;
+        // p3 the final observations.
         for (k, &i) in goal_rows.iter().enumerate() {
-            let (a, e, p) = (adv[i], self.layers[i], self.pending3[i].clone());
+            let (a, e, p) = (adv[i], layers[i], &spans[i].goal);
             let next = &l3_next[k * d3..(k + 1) * d3];
-            let reward = p.r_env + r_act(s.goal(&p.action), s.act_reward);
-            let action = if self.hindsight[2] { s.hindsight_goal_action(e.goal_motion.translation).to_vec() } else { p.action.clone() };
-            self.push(Layer::L3, &p.obs, &action, reward, next, terminated[i]);
-            if collided[i] && self.hindsight[2] {
-                self.push(Layer::L3, &p.obs, &p.action, reward, next, terminated[i]);
-            }
-            if e.goal_testing && !a.d2 && !terminated[i] {
-                self.push(Layer::L3, &p.obs, &p.action, s.test_penalty, next, true);
-            }
-            if self.hindsight[1] && !a.d2 {
-                self.hindsight_goal(i, e.goal_motion.translation);
-            }
+            let end = SpanEnd {
+                obs: &p.obs,
+                next,
+                issued: &p.action,
+                achieved: &hindsight_goal_action(e.goal_motion.translation, s.goal_range),
+                reward: hac::reward(Layer::L3, p.r_env, r_act(s.goal(&p.action), s.act_reward)),
+                done: false,
+                terminated: terminated[i],
+                collided: collided[i],
+                tested: e.goal_testing,
+                reached: a.d2,
+            };
+            learners[2].store_all(span_transitions(&end, learners[2].hindsight, s.test_penalty));
+            let achieved = e.goal_motion.translation;
+            let rule = GoalRule { threshold: s.goal_threshold, bonus: s.prog_bonus };
+            let relabelled =
+                hindsight_goals(Layer::L2, &spans[i].under_goal, achieved, rule, learners[1].hindsight, !a.d2, |m| s.l2_extra(f2(achieved, m)).to_vec());
+            learners[1].store_all(relabelled);
             if let Some(info) = infos[i] {
-                self.p3_sample(&next[..zf], info.success);
+                p3.add(&agent.p3, &next[..zf], info.success);
             }
         }
 
@@ -570,95 +646,37 @@ impl HrlTrainer {
         let mut moved = false;
         for i in 0..n {
             if let Some(info) = infos[i] {
-                self.window.episode(&info, info.return_env);
-                self.episodes += 1;
-                moved |= self.curriculum.record(info.success, &self.cfg.run.schedule);
-                self.layers[i] = EnvLayers::default();
+                window.episode(&info, info.return_env);
+                *episodes += 1;
+                moved |= curriculum.record(info.success, &cfg.run.schedule);
+                layers[i] = EnvLayers::default();
             }
         }
         if moved {
-            self.env.set_curriculum(self.curriculum.bound());
+            env.set_curriculum(curriculum.bound());
         }
-        self.steps += n as u64;
-        self.window.steps += n as u64;
+        *steps += n as u64;
+        window.steps += n as u64;
 
         // 7. Updates.
         let t_learn = Instant::now();
-        for layer in LAYERS {
-            let k = idx(layer);
-            let ready = self.replay[k].len() >= layer_settings(&s, layer).learning_starts.max(self.cfg.run.td3.batch_size);
-            if !ready {
-                self.credit[k] = 0.0;
-                continue;
-            }
-            while self.credit[k] >= 1.0 {
-                self.credit[k] -= 1.0;
-                let l = layer_agent(&mut self.agent, layer).update(&self.replay[k]);
-                let w = &mut self.layer_window[k];
-                w.updates += 1;
-                w.critic_sum += l.critic as f64;
-                if let Some(a) = l.actor {
-                    w.actor_sum += a as f64;
-                    w.actor_n += 1;
-                }
-                self.window.updates += 1;
-            }
+        for (learner, layer) in learners.iter_mut().zip(LAYERS) {
+            window.updates += learner.learn(layer_agent(agent, layer));
         }
-        if (self.steps / n as u64) % s.p3.update_every == 0 && self.p3_data.iter().all(|r| r.len > 0) {
+        if (*steps / n as u64) % s.p3.update_every == 0 && p3.rings.iter().all(|r| r.len > 0) {
             let half = s.p3.batch_size / 2;
             let (mut x, mut y) = (Vec::new(), Vec::new());
-            for (class, ring) in self.p3_data.iter().enumerate() {
+            for (class, ring) in p3.rings.iter().enumerate() {
                 for _ in 0..half {
-                    ring.sample_into(&mut self.rng, &mut x);
+                    ring.sample_into(rng, &mut x);
                     y.push(if class == 0 { 1.0 } else { 0.0 });
                 }
             }
-            let loss = self.agent.p3.update(&x, &y);
-            self.p3_window.0 += loss as f64;
-            self.p3_window.1 += 1;
+            p3.loss_sum += agent.p3.update(&x, &y) as f64;
+            p3.updates += 1;
         }
-        self.window.learn_s += t_learn.elapsed().as_secs_f64();
+        window.learn_s += t_learn.elapsed().as_secs_f64();
         Ok(())
-    }
-
-    /// A new sample for `p3`, first scored against its label.
-    fn p3_sample(&mut self, latent: &[f32], reached: bool) {
-        let fired = self.agent.p3.fires(latent)[0];
-        self.p3_window.2.add(fired, reached);
-        self.p3_data[if reached { 0 } else { 1 }].push(latent);
-    }
-
-    /// Hindsight goal transitions of L1: env `i`'s steps of its missed subgoal, stored again
-    /// with the position reached (`achieved`, in the subgoal's issue frame) as the subgoal.
-    fn hindsight_subgoal(&mut self, i: usize, achieved: Vec2, velocity: f32, robot: &RobotParams) {
-        let s = self.cfg.run.hrl.clone();
-        if achieved.length() < s.subgoal_threshold {
-            return;
-        }
-        let sub = Subgoal { position: achieved, velocity };
-        for step in std::mem::take(&mut self.history1[i]) {
-            let (before, after) = (f2(achieved, step.before), f2(achieved, step.after));
-            let d1 = reached(after, s.subgoal_threshold);
-            let reward = r_prog(before, after, achieved.length(), d1, s.prog_bonus);
-            self.push(Layer::L1, &s.l1_obs(sub, step.before, robot), &step.action, reward, &s.l1_obs(sub, step.after, robot), d1 || step.terminated);
-        }
-    }
-
-    /// Hindsight goal transitions of L2: env `i`'s transitions of its missed goal, stored
-    /// again with the position reached (`achieved`, in the goal's issue frame) as the goal.
-    fn hindsight_goal(&mut self, i: usize, achieved: Vec2) {
-        let s = self.cfg.run.hrl.clone();
-        if achieved.length() < s.goal_threshold {
-            return;
-        }
-        for step in std::mem::take(&mut self.history2[i]) {
-            let (before, after) = (f2(achieved, step.before), f2(achieved, step.after));
-            let d2 = reached(after, s.goal_threshold);
-            let reward = step.r_env + r_prog(before, after, achieved.length(), d2, s.prog_bonus);
-            let obs = [&step.sensing_before[..], &s.l2_extra(before)[..]].concat();
-            let next = [&step.sensing_after[..], &s.l2_extra(after)[..]].concat();
-            self.push(Layer::L2, &obs, &step.action, reward, &next, d2 || step.terminated);
-        }
     }
 
     /// Wall seconds of training so far, resumed runs included.
@@ -683,18 +701,19 @@ impl HrlTrainer {
     fn save_files(&self, dir: &Path) -> Result<()> {
         let a = &self.agent;
         let td3s = [&a.l1, &a.l2, &a.l3];
+        let l = &self.learners;
         let state = State {
             steps: self.steps,
             episodes: self.episodes,
             updates: self.updates(),
             agent_rngs: td3s.map(|t| t.rng.clone()),
-            replay_heads: [0, 1, 2].map(|k| self.replay[k].head),
-            replay_lens: [0, 1, 2].map(|k| self.replay[k].len()),
-            credit: self.credit,
-            running: self.running,
-            hindsight: self.hindsight,
-            p3_heads: [self.p3_data[0].head, self.p3_data[1].head],
-            p3_lens: [self.p3_data[0].len, self.p3_data[1].len],
+            replay_heads: l.each_ref().map(|l| l.replay.head),
+            replay_lens: l.each_ref().map(|l| l.replay.len()),
+            credit: l.each_ref().map(|l| l.credit),
+            running: l.each_ref().map(|l| l.running),
+            hindsight: l.each_ref().map(|l| l.hindsight),
+            p3_heads: self.p3.rings.each_ref().map(|r| r.head),
+            p3_lens: self.p3.rings.each_ref().map(|r| r.len),
             explore_rng: self.rng.clone(),
             curriculum: self.curriculum.clone(),
             log: self.log.clone(),
@@ -704,15 +723,13 @@ impl HrlTrainer {
         let mut tensors = self.p3_entries()?;
         for k in 0..3 {
             tensors.extend(td3_entries(PREFIX[k], td3s[k])?);
-            tensors.extend(replay_entries(PREFIX[k], &self.replay[k]));
+            tensors.extend(replay_entries(PREFIX[k], &l[k].replay));
         }
-        for (name, ring) in [("p3.reached", &self.p3_data[0]), ("p3.not_reached", &self.p3_data[1])] {
+        for (name, ring) in [("p3.reached", &self.p3.rings[0]), ("p3.not_reached", &self.p3.rings[1])] {
             tensors.push(float_entry(name, &ring.data[..ring.len * ring.width], vec![ring.len, ring.width]));
         }
-        let mut nets: Vec<PackTensor> = self.p3_entries()?.into_iter().filter(|t| t.name == "p3.net").collect();
-        for k in 0..3 {
-            nets.extend(td3_entries(PREFIX[k], td3s[k])?.into_iter().filter(|t| t.name == format!("{}nets", PREFIX[k])));
-        }
+        // The policy file: the networks alone, without Adam states and replay.
+        let nets: Vec<PackTensor> = tensors.iter().filter(|t| t.name == "p3.net" || PREFIX.iter().any(|p| t.name == format!("{p}nets"))).cloned().collect();
         write_run_files(
             dir,
             RunFiles {
@@ -742,11 +759,13 @@ impl HrlTrainer {
         for layer in LAYERS {
             let k = idx(layer);
             load_td3(&reader, PREFIX[k], layer_agent(&mut t.agent, layer), state.updates[k], state.agent_rngs[k].clone()).with_context(ctx)?;
-            load_replay(&reader, PREFIX[k], &mut t.replay[k], state.replay_lens[k], state.replay_heads[k]).with_context(ctx)?;
+            load_replay(&reader, PREFIX[k], &mut t.learners[k].replay, state.replay_lens[k], state.replay_heads[k]).with_context(ctx)?;
+            let learner = &mut t.learners[k];
+            (learner.credit, learner.running, learner.hindsight) = (state.credit[k], state.running[k], state.hindsight[k]);
         }
         load_p3(&reader, &mut t.agent, true).with_context(ctx)?;
         for (j, name) in ["p3.reached", "p3.not_reached"].into_iter().enumerate() {
-            let ring = &mut t.p3_data[j];
+            let ring = &mut t.p3.rings[j];
             anyhow::ensure!(
                 state.p3_lens[j] <= ring.capacity && state.p3_heads[j] < ring.capacity,
                 "{}: p3's samples do not fit `hrl.p3.buffer_size`",
@@ -756,9 +775,6 @@ impl HrlTrainer {
             ring.data[..values.len()].copy_from_slice(&values);
             (ring.len, ring.head) = (state.p3_lens[j], state.p3_heads[j]);
         }
-        t.credit = state.credit;
-        t.running = state.running;
-        t.hindsight = state.hindsight;
         t.rng = state.explore_rng;
         t.steps = state.steps;
         t.episodes = state.episodes;
@@ -800,24 +816,24 @@ impl RunTrainer for HrlTrainer {
         let seconds = self.window_start.elapsed().as_secs_f64();
         let mut common = self.window.row(self.steps, self.episodes, self.curriculum.max_geodesic, seconds, self.wall_s());
         let per = |x: f64, n: u64| if n == 0 { f64::NAN } else { x / n as f64 };
-        let layers = [0, 1, 2].map(|k| {
-            let w = &self.layer_window[k];
+        let layers = self.learners.each_ref().map(|l| {
+            let w = &l.window;
             LayerRow {
                 transitions: w.transitions,
                 mean_reward: per(w.reward_sum, w.transitions),
                 critic_loss: per(w.critic_sum, w.updates),
                 actor_loss: per(w.actor_sum, w.actor_n),
                 updates_per_sec: w.updates as f64 / seconds.max(1e-9),
-                hindsight: self.hindsight[k],
+                hindsight: l.hindsight,
             }
         });
         // The common loss columns are the top layer's.
         (common.critic_loss, common.actor_loss) = (layers[2].critic_loss, layers[2].actor_loss);
-        let (loss, n, counts) = &self.p3_window;
-        self.log.push(HrlRow { common, layers, p3_loss: per(*loss, *n), p3_precision: counts.precision(), p3_recall: counts.recall() });
+        let p3 = &self.p3;
+        self.log.push(HrlRow { common, layers, p3_loss: per(p3.loss_sum, p3.updates), p3_precision: p3.counts.precision(), p3_recall: p3.counts.recall() });
         self.window = Window::default();
-        self.layer_window = Default::default();
-        self.p3_window = Default::default();
+        self.learners.iter_mut().for_each(|l| l.window = LayerWindow::default());
+        self.p3.new_window();
         self.window_start = Instant::now();
     }
 

@@ -23,6 +23,7 @@
 //! end; a killed run loses only the steps after its last checkpoint.
 
 pub mod flat;
+pub mod hac;
 pub mod hrl;
 
 use std::collections::VecDeque;

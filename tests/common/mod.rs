@@ -72,8 +72,13 @@ pub fn random_pose(world: &World, cfg: &Config, rng: &mut impl Rng) -> RobotStat
     }
 }
 
-/// The GPU for a `gpu` test, or `None` (the test then skips, saying why). With
-/// `HRLNAV_REQUIRE_GPU=1` (as in CI, on lavapipe) a missing adapter fails the test instead.
+/// Where skipped `gpu` tests are listed, one line each, for counting after a run.
+pub const GPU_SKIPS: &str = concat!(env!("CARGO_TARGET_TMPDIR"), "/gpu-skipped.txt");
+
+/// The GPU for a `gpu` test, or `None`: the test then passes without checking anything, so it
+/// says so where a count can see it: a `gpu test skipped:` line on the terminal (written past
+/// the test harness's capture) and a line in [`GPU_SKIPS`]. With `HRLNAV_REQUIRE_GPU=1` (as in
+/// CI, on lavapipe) a missing adapter fails the test instead.
 pub fn gpu_or_skip(test: &str) -> Option<GpuContext> {
     match GpuContext::new(AdapterChoice::Any) {
         Ok(ctx) => Some(ctx),
@@ -81,7 +86,11 @@ pub fn gpu_or_skip(test: &str) -> Option<GpuContext> {
             panic!("{test}: HRLNAV_REQUIRE_GPU=1 but no GPU adapter: {e:#}")
         }
         Err(e) => {
-            eprintln!("skipping {test}: {e:#}");
+            use std::io::Write;
+            let line = format!("gpu test skipped: {test}: {}\n", format!("{e:#}").replace('\n', " "));
+            let _ = std::io::stderr().write_all(line.as_bytes());
+            let mut skips = std::fs::OpenOptions::new().create(true).append(true).open(GPU_SKIPS).expect("the target's tmp folder is writable");
+            skips.write_all(line.as_bytes()).expect("the skip is recorded");
             None
         }
     }
