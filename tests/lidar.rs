@@ -85,8 +85,8 @@ fn ranges_and_hit_classes_match_the_brute_force_oracle() {
 
 #[test]
 fn a_partial_scan_configured_by_increment_matches_the_oracle() {
-    let mut cfg = Config::default();
-    cfg.lidar = LidarConfig { angle_min: -2.0, angle_max: 2.0, beams: None, angle_increment: Some(0.01), range_min: 0.1, range_max: 4.0 };
+    let lidar = LidarConfig { angle_min: -2.0, angle_max: 2.0, beams: None, angle_increment: Some(0.01), range_min: 0.1, range_max: 4.0 };
+    let cfg = Config { lidar, ..Config::default() };
     let spec = LidarSpec::from_config(&cfg.lidar).unwrap();
     assert_eq!(spec.beams, 401, "ROS counts both ends of a partial scan");
     check_against_oracle(&cfg, 5, 30);

@@ -7,7 +7,9 @@ use hrlnav::rl::pendulum::{MAX_EPISODE_STEPS, Pendulum, angle_normalize};
 
 /// Golden values from Gymnasium 1.4.0: `env.unwrapped.state = [θ, θ̇]`, then
 /// `env.step(np.array([u], dtype=np.float32))` for each torque; per step `(obs, reward)`.
-#[allow(clippy::type_complexity)]
+/// Printed by Python at f64 precision and kept as printed, so they can be compared with its
+/// output; the f32 observations round them.
+#[allow(clippy::type_complexity, clippy::excessive_precision)]
 const GYMNASIUM: &[(f64, f64, &[(f32, [f32; 3], f64)])] = &[
     (
         3.0,

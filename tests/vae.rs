@@ -83,9 +83,7 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     let cells = s * s;
     let mut grid = vec![FREE; GRID_CHANNELS * cells];
     let mut logits = vec![0.0f32; LOGIT_CHANNELS * cells];
-    for c in 0..cells {
-        logits[c] = 1.0; // free wins by default
-    }
+    logits[..cells].fill(1.0); // free wins by default
     for c in [0, 1, 2, 3] {
         grid[c] = OCCUPIED;
     }

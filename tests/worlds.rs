@@ -106,8 +106,7 @@ fn rooms_chain_one_to_three_pieces_with_robot_sized_doorways() {
 
 #[test]
 fn curriculum_bounds_the_geodesic_start_target_distance() {
-    let mut cfg = Config::default();
-    cfg.curriculum = CurriculumConfig { min_geodesic: Some(1.0), max_geodesic: Some(2.0) };
+    let cfg = Config { curriculum: CurriculumConfig { min_geodesic: Some(1.0), max_geodesic: Some(2.0) }, ..Config::default() };
     let reach = cfg.reach_distance();
     for kind in KINDS {
         let mut within = 0;

@@ -231,7 +231,7 @@ impl Td3 {
         self.updates += 1;
 
         // 4. Delayed policy update and Polyak averaging of the targets.
-        if self.updates % self.cfg.policy_delay as u64 == 0 {
+        if self.updates.is_multiple_of(self.cfg.policy_delay as u64) {
             let pi = policy(&self.nets.actor, obs.clone());
             let actor_loss = self.nets.critic.forward_first_detached(Tensor::cat(vec![obs, pi], 2)).mean().neg();
             losses.actor = Some(actor_loss.clone().into_scalar::<f32>());

@@ -663,7 +663,7 @@ impl HrlTrainer {
         for (learner, layer) in learners.iter_mut().zip(LAYERS) {
             window.updates += learner.learn(layer_agent(agent, layer));
         }
-        if (*steps / n as u64) % s.p3.update_every == 0 && p3.rings.iter().all(|r| r.len > 0) {
+        if (*steps / n as u64).is_multiple_of(s.p3.update_every) && p3.rings.iter().all(|r| r.len > 0) {
             let half = s.p3.batch_size / 2;
             let (mut x, mut y) = (Vec::new(), Vec::new());
             for (class, ring) in p3.rings.iter().enumerate() {

@@ -213,7 +213,7 @@ pub fn collect(cfg: &Config, worlds: &[WorldKind], samples: usize, seed: u64, se
             walker.act(env.obs(), &mut actions);
             env.step(&actions)?;
             step += 1;
-            if step % settings.every != 0 {
+            if !step.is_multiple_of(settings.every) {
                 continue;
             }
             let obs = env.obs();

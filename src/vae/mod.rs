@@ -79,13 +79,13 @@ pub struct VaeConfig {
 
 impl VaeConfig {
     pub fn validate(&self) -> Result<()> {
-        anyhow::ensure!(self.size >= 16 && self.size % 16 == 0, "field `model.size` must be a multiple of 16, got {}", self.size);
+        anyhow::ensure!(self.size >= 16 && self.size.is_multiple_of(16), "field `model.size` must be a multiple of 16, got {}", self.size);
         anyhow::ensure!(self.latent > 0, "field `model.latent` must be >= 1");
         anyhow::ensure!(
             self.channels.len() == CONV_LAYERS && self.channels.iter().all(|&c| c > 0),
             "field `model.channels` must list {CONV_LAYERS} positive widths"
         );
-        anyhow::ensure!(self.kernel >= 2 && self.kernel % 2 == 0, "field `model.kernel` must be even and >= 2, got {}", self.kernel);
+        anyhow::ensure!(self.kernel >= 2 && self.kernel.is_multiple_of(2), "field `model.kernel` must be even and >= 2, got {}", self.kernel);
         anyhow::ensure!(self.kl_tolerance >= 0.0, "field `model.kl_tolerance` must be >= 0");
         anyhow::ensure!(self.occupied_weight > 0.0, "field `model.occupied_weight` must be > 0");
         anyhow::ensure!(self.target_weight > 0.0, "field `model.target_weight` must be > 0");

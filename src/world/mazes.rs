@@ -68,7 +68,7 @@ pub fn generate(cfg: &MazeConfig, rng: &mut impl Rng) -> Layout {
         }
     }
     for i in 0..=cx {
-        let column: Vec<bool> = (0..cy).map(|j| vertical[j][i]).collect();
+        let column: Vec<bool> = vertical.iter().map(|row| row[i]).collect();
         for (j0, j1) in runs(&column) {
             let x = i as f32 * s;
             walls.push(Rect::new(Vec2::new(x - half, j0 as f32 * s - half), Vec2::new(x + half, j1 as f32 * s + half)));

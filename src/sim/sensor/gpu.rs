@@ -213,7 +213,7 @@ impl GpuSensor {
             ("near grids", n as u64 * self.spec.near.floats_per_env() as u64 * 4),
         ];
         for (what, bytes) in sizes {
-            if bytes > limits.max_storage_buffer_binding_size as u64 || bytes > limits.max_buffer_size {
+            if bytes > limits.max_storage_buffer_binding_size || bytes > limits.max_buffer_size {
                 bail!(
                     "{n} envs need {bytes} bytes of {what} in one buffer, more than the adapter allows \
                      ({} per binding, {} per buffer); use fewer envs",

@@ -68,7 +68,7 @@ impl LidarSpec {
         let full_circle = span >= std::f32::consts::TAU - 1e-5;
         let (beams, angle_increment) = match (c.angle_increment, c.beams) {
             (Some(inc), _) => {
-                if !(inc > 0.0) {
+                if inc.is_nan() || inc <= 0.0 {
                     bail!("field `lidar.angle_increment` must be > 0 (got {inc})");
                 }
                 let n = if full_circle { (span / inc).round() as u32 } else { (span / inc + 1e-4).floor() as u32 + 1 };
