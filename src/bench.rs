@@ -8,9 +8,11 @@ use serde::Serialize;
 
 use crate::agent::Policy;
 use crate::agent::random::RandomWalker;
+use crate::eval::SimChoice;
 use crate::gpu::AdapterReport;
+use crate::sim::sensor::gpu::GridReadback;
 use crate::sim::{Action, VecEnv};
-use crate::vae::{GridEncoder, GridKind};
+use crate::vae::{GridEncoder, GridKind, TrainedVae};
 
 /// Untimed steps before measuring (first-touch allocations, caches, thread pool).
 const WARMUP_STEPS: usize = 5;
@@ -55,6 +57,43 @@ pub struct EncoderTiming {
     pub encoded_grids_per_sec: f64,
     /// Env steps per second of the simulator alone (`wall_s − encode_s`).
     pub sim_env_steps_per_sec: f64,
+}
+
+/// What `hrlnav bench` measures.
+#[derive(Debug, Clone, Default)]
+pub struct BenchRequest {
+    pub sim: SimChoice,
+    /// Envs, steps and seed; default to the config's `[bench]`.
+    pub envs: Option<u32>,
+    pub steps: Option<u32>,
+    pub seed: Option<u64>,
+    /// GPU backend: leave scans and grids in device memory, as for a learner on the same
+    /// device, instead of copying them into host observations.
+    pub device_grids: bool,
+    /// Also encode every env's grid after every step with this grid's VAE encoder (on the
+    /// CPU): the shipped one, or the `vae.bpk` in `encoder_weights`.
+    pub encoder: Option<GridKind>,
+    pub encoder_weights: Option<std::path::PathBuf>,
+}
+
+/// `hrlnav bench`: [`run`] on the simulator and encoder `req` names.
+pub fn bench(req: &BenchRequest) -> Result<BenchReport> {
+    let (cfg, kind) = req.sim.load()?;
+    anyhow::ensure!(!(req.device_grids && req.encoder.is_some()), "--encoder reads host grids; leave out --device-grids");
+    let device = burn::tensor::Device::flex();
+    let encoder = match (req.encoder, &req.encoder_weights) {
+        (Some(g), Some(path)) => {
+            let trained = TrainedVae::load(path, &device)?;
+            anyhow::ensure!(trained.grid == g, "{} holds the {} VAE, not the {} one", path.display(), trained.grid.name(), g.name());
+            Some(GridEncoder::new(trained, &device))
+        }
+        (Some(g), None) => Some(GridEncoder::shipped(g, &device)?),
+        (None, _) => None,
+    };
+    let readback = if req.device_grids { GridReadback::Device } else { GridReadback::Host };
+    let mut env = VecEnv::open(&cfg, kind, req.envs.unwrap_or(cfg.bench.envs) as usize, readback)?;
+    let steps = req.steps.unwrap_or(cfg.bench.steps) as usize;
+    run(&mut env, kind.name(), steps, req.seed.unwrap_or(cfg.bench.seed), !req.device_grids, encoder.as_ref())
 }
 
 /// Steps `env` `steps` times with a seeded random walker and reports the rate; with

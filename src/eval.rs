@@ -1,17 +1,181 @@
 //! Evaluation: success rate, SPL (Anderson et al. 2018), collision and timeout rates and
 //! path length over a fixed number of trials, and the runner that collects them.
 
-use anyhow::Result;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
 use glam::Vec2;
 use serde::Serialize;
 
-use std::collections::BTreeMap;
-
 use crate::agent::Policy;
+use crate::agent::frontier::FrontierExplorer;
 use crate::agent::hrl::Marker;
+use crate::agent::random::RandomWalker;
+use crate::config::{BackendKind, Config, WorldKind};
+use crate::run::{AgentKind, RunFolder};
 use crate::sim::sensor::Observations;
+use crate::sim::sensor::gpu::GridReadback;
 use crate::sim::{Action, EpisodeInfo, VecEnv};
 use crate::world::World;
+
+/// An agent to evaluate or draw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Agent {
+    /// Uniformly random velocity commands (the paper's random walker).
+    Random,
+    /// The flat TD3 agent of a training run (`--run`).
+    Flat,
+    /// The three-layer hierarchy of a training run (`--run`).
+    Hrl,
+    /// Beyond the paper, a classical yardstick: nearest-frontier exploration on a map of
+    /// everything its lidar has shown it this episode (src/agent/frontier.rs).
+    Frontier,
+}
+
+impl Agent {
+    /// Its name in reports and file names.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Random => "random",
+            Self::Flat => "flat",
+            Self::Hrl => "hrl",
+            Self::Frontier => "frontier",
+        }
+    }
+
+    /// The kind of training run it comes from; `None` for the agents that are not trained.
+    pub fn trained(self) -> Option<AgentKind> {
+        match self {
+            Self::Flat => Some(AgentKind::Flat),
+            Self::Hrl => Some(AgentKind::Hrl),
+            Self::Random | Self::Frontier => None,
+        }
+    }
+}
+
+/// The simulator an agent that is not trained runs in (the CLI's `--config`, `--env`,
+/// `--backend`); a trained agent runs in its run's, where only `env` and `backend` apply.
+#[derive(Debug, Clone, Default)]
+pub struct SimChoice {
+    /// TOML file overriding any subset of the embedded defaults (configs/default.toml).
+    pub config: Option<PathBuf>,
+    /// World family; defaults to `world.kind`.
+    pub env: Option<WorldKind>,
+    /// Sensor backend; defaults to `sim.backend`.
+    pub backend: Option<BackendKind>,
+}
+
+impl SimChoice {
+    /// The config (`config` over the embedded defaults, `backend` applied) and world family.
+    pub fn load(&self) -> Result<(Config, WorldKind)> {
+        Ok(self.apply(Config::load(self.config.as_deref())?))
+    }
+
+    /// `cfg` with `backend` applied, and `env` or `cfg`'s world family.
+    fn apply(&self, mut cfg: Config) -> (Config, WorldKind) {
+        if let Some(b) = self.backend {
+            cfg.sim.backend = b;
+        }
+        let kind = self.env.unwrap_or(cfg.world.kind);
+        (cfg, kind)
+    }
+}
+
+/// An agent ready to run: the simulator it runs in and its policy.
+pub struct Deployment {
+    pub cfg: Config,
+    pub kind: WorldKind,
+    /// The trained policy or the explorer; `None` for the random walker, which
+    /// [`Deployment::policy`] seeds per run.
+    trained: Option<Box<dyn Policy>>,
+    walker: Option<RandomWalker>,
+}
+
+impl Deployment {
+    /// `agent` in the simulator `sim` names; a trained agent (`run`, its run folder) in its
+    /// run's simulator without the curriculum (evaluation draws from the whole distribution),
+    /// behind the safety filter its run and `shield_margin` choose
+    /// ([`crate::run::RunFolder::policy`]).
+    pub fn new(agent: Agent, sim: &SimChoice, run: Option<&Path>, shield_margin: Option<f32>) -> Result<Self> {
+        let Some(kind) = agent.trained() else {
+            anyhow::ensure!(run.is_none(), "--run is for trained agents; the random walker and the frontier explorer need none");
+            anyhow::ensure!(shield_margin.is_none(), "--shield-margin is for trained agents");
+            let (cfg, kind) = sim.load()?;
+            let explorer: Option<Box<dyn Policy>> = match agent {
+                Agent::Frontier => Some(Box::new(FrontierExplorer::for_sim(&cfg)?)),
+                _ => None,
+            };
+            return Ok(Self { cfg, kind, trained: explorer, walker: None });
+        };
+        let dir = run.with_context(|| format!("--agent {} needs --run DIR (a folder written by `hrlnav train`)", agent.name()))?;
+        let folder = RunFolder::open(dir)?;
+        let policy = folder.policy(kind, &burn::tensor::Device::flex(), shield_margin)?;
+        let (mut cfg, kind) = sim.apply(folder.cfg.sim);
+        cfg.curriculum = Default::default();
+        Ok(Self { cfg, kind, trained: Some(policy), walker: None })
+    }
+
+    /// `n` envs of its world family, observations on the host (as its policy reads them).
+    pub fn env(&self, n: usize) -> Result<VecEnv> {
+        VecEnv::open(&self.cfg, self.kind, n, GridReadback::Host)
+    }
+
+    /// The policy to run in `env`: the trained one or the explorer, else a random walker
+    /// seeded `seed`.
+    pub fn policy(&mut self, env: &VecEnv, seed: u64) -> &mut dyn Policy {
+        match &mut self.trained {
+            Some(p) => p.as_mut(),
+            None => self.walker.insert(RandomWalker::new(env.robot(), seed)),
+        }
+    }
+}
+
+/// What `hrlnav eval` evaluates, and what it writes besides the summary.
+#[derive(Debug, Clone)]
+pub struct EvalRequest {
+    pub agent: Agent,
+    /// The simulator; for a trained agent only `env` and `backend` apply.
+    pub sim: SimChoice,
+    /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
+    pub run: Option<PathBuf>,
+    /// Trials; defaults to `eval.trials`.
+    pub trials: Option<u32>,
+    /// Seed of the first trial's world ([`run_trials`]); defaults to `eval.seed`.
+    pub seed: Option<u64>,
+    /// Parallel envs, at most `trials`; defaults to `eval.envs`.
+    pub envs: Option<u32>,
+    /// Draw the first trial's trajectory into this PNG.
+    pub png: Option<PathBuf>,
+    /// Write one CSV row per trial here ([`trials_csv`]).
+    pub trials_csv: Option<PathBuf>,
+    /// Deploy a trained agent behind the safety filter with this margin, m, when its run
+    /// trained without one ([`crate::agent::shield::SafetyFilter`]).
+    pub shield_margin: Option<f32>,
+    /// Hide the progress bar.
+    pub quiet: bool,
+}
+
+/// `hrlnav eval`: evaluates the agent `req` names over its trials and writes what it asks.
+pub fn evaluate(req: &EvalRequest) -> Result<Summary> {
+    let mut d = Deployment::new(req.agent, &req.sim, req.run.as_deref(), req.shield_margin)?;
+    let trials = req.trials.unwrap_or(d.cfg.eval.trials) as usize;
+    anyhow::ensure!(trials > 0, "--trials must be at least 1");
+    let seed = req.seed.unwrap_or(d.cfg.eval.seed);
+    let mut env = d.env(req.envs.unwrap_or(d.cfg.eval.envs).min(trials as u32) as usize)?;
+    let kind = d.kind;
+    let policy = d.policy(&env, seed);
+    let bar = if req.quiet { indicatif::ProgressBar::hidden() } else { crate::progress::bar(trials as u64, "episodes") };
+    let result = run_trials(&mut env, policy, trials, seed, || bar.inc(1))?;
+    bar.finish_and_clear();
+    if let Some(path) = &req.png {
+        crate::render::save_recorded(&env, &result.first, false, path)?;
+    }
+    if let Some(path) = &req.trials_csv {
+        crate::fsutil::write_atomic(path, trials_csv(&result).as_bytes())?;
+    }
+    Ok(Summary::new(policy.name(), kind.name(), seed, &result.episodes).with_policy(policy, &result))
+}
 
 /// SPL's per-episode term `S_i · l_i / max(p_i, l_i)`. A success whose shortest path could
 /// not be computed counts 0, so SPL never overstates.
@@ -200,9 +364,11 @@ pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed
         policy.act(env.obs(), &mut actions);
         let out = env.step(&actions)?;
         policy.observe(&out);
+        if world.is_some() {
+            trajectory.push(out.next_state(0).position());
+        }
         if let Some(w) = world.take_if(|_| out.info[0].is_some()) {
-            let k = out.final_obs.env.iter().position(|&i| i == 0).expect("a finished env has a final observation");
-            trajectory.push(out.final_obs.states[k].position());
+            let (last, k) = out.next_row(0);
             let start = w.start;
             let markers =
                 policy.markers(0).into_iter().map(|m| Marker { position: start.position + Vec2::from_angle(start.theta).rotate(m.position), ..m }).collect();
@@ -210,11 +376,9 @@ pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed
                 world: w,
                 trajectory: std::mem::take(&mut trajectory),
                 info: out.info[0].expect("checked above"),
-                final_obs: out.final_obs.obs.row(k),
+                final_obs: last.row(k),
                 markers,
             });
-        } else if world.is_some() {
-            trajectory.push(out.states[0].position());
         }
         for (i, info) in out.info.iter().enumerate() {
             if let Some(info) = info {

@@ -1,8 +1,10 @@
 //! hrlnav: sensor-based navigation with hierarchical reinforcement learning.
 //!
 //! A batched 2D lidar simulator ([`sim::VecEnv`]) over procedural worlds ([`world`]),
-//! evaluation metrics ([`eval`]), agents ([`agent`]), TD3 ([`rl`]), the occupancy-grid VAEs
-//! ([`vae`]), PNG pictures ([`render`]) and the benchmark behind `hrlnav bench` ([`bench`]).
+//! evaluation metrics ([`eval`]), agents ([`agent`]), TD3 ([`rl`]), run folders ([`run`]) and
+//! their training ([`train`]), the occupancy-grid VAEs ([`vae`]), PNG pictures ([`render`]),
+//! Table 1 ([`report`]) and the benchmark behind `hrlnav bench` ([`bench`]). The command line
+//! ([`cli`]) parses and calls one of these per command.
 
 pub mod agent;
 pub mod bench;
@@ -11,9 +13,11 @@ pub mod config;
 pub mod eval;
 pub mod fsutil;
 pub mod gpu;
+pub mod progress;
 pub mod render;
 pub mod report;
 pub mod rl;
+pub mod run;
 pub mod sim;
 pub mod train;
 pub mod vae;

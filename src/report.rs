@@ -3,10 +3,13 @@
 
 use std::path::PathBuf;
 
+use anyhow::Result;
 use serde::Serialize;
 
-use crate::eval::Summary;
-use crate::train::{AgentKind, RunSections};
+use crate::config::WorldKind;
+use crate::eval::{Agent, EvalRequest, SimChoice, Summary, evaluate};
+use crate::fsutil::write_atomic;
+use crate::run::{AgentKind, RunFolder, RunSections};
 
 /// Table 1 of the paper: `(agent, world, success, SPL)`.
 pub const PAPER: [(&str, &str, f64, f64); 6] = [
@@ -72,12 +75,71 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     if !run.train.collisions_end_episodes {
         parts.push("collisions did not end training episodes".into());
     }
-    match (run.shield_margin(), deployed) {
-        (Some(m), _) => parts.push(format!("safety filter ({:.0} cm)", m * 100.0)),
-        (None, Some(m)) => parts.push(format!("safety filter at evaluation only ({:.0} cm)", m * 100.0)),
-        (None, None) => {}
-    }
+    parts.extend(run.filter(deployed).describe());
     parts.join("; ")
+}
+
+/// What `hrlnav report` evaluates and where it writes.
+#[derive(Debug, Clone)]
+pub struct ReportRequest {
+    /// Folder holding the run folders `flat/<world>/` and `hrl/<world>/`.
+    pub results: PathBuf,
+    /// Trials per cell; defaults to `eval.trials`.
+    pub trials: Option<u32>,
+    /// First evaluation seed; defaults to `eval.seed`.
+    pub seed: Option<u64>,
+    /// The Markdown table; the evaluations go beside it as JSON (`.json`), the per-trial rows
+    /// into `trials/<agent>-<env>.csv` beside that.
+    pub out: PathBuf,
+    /// Deploy every trained agent whose run has no safety filter behind one with this margin,
+    /// m (the random walker and the explorer stay as they are).
+    pub shield_margin: Option<f32>,
+}
+
+/// `hrlnav report`: evaluates every agent in both world families on the same trials (a cell
+/// without its run folder stays empty), writes the table, the evaluations and the per-trial
+/// rows, and returns the table.
+pub fn run(req: &ReportRequest) -> Result<String> {
+    let mut cells = Vec::new();
+    for world in [WorldKind::Rooms, WorldKind::Mazes] {
+        for agent in [Agent::Random, Agent::Flat, Agent::Hrl, Agent::Frontier] {
+            let name = agent.name();
+            let trained = agent.trained().is_some();
+            let run = trained.then(|| req.results.join(name).join(world.name()));
+            let summary = match &run {
+                Some(dir) if !dir.join("config.toml").is_file() => {
+                    eprintln!("report: no run folder {}; its cell stays empty", dir.display());
+                    None
+                }
+                _ => {
+                    eprintln!("report: evaluating {name} in {}", world.name());
+                    Some(evaluate(&EvalRequest {
+                        agent,
+                        sim: SimChoice { env: Some(world), ..Default::default() },
+                        run: run.clone(),
+                        trials: req.trials,
+                        seed: req.seed,
+                        envs: None,
+                        png: None,
+                        trials_csv: Some(req.out.with_file_name("trials").join(format!("{name}-{}.csv", world.name()))),
+                        shield_margin: req.shield_margin.filter(|_| trained),
+                        quiet: false,
+                    })?)
+                }
+            };
+            let beyond_paper = match (&run, &summary) {
+                (Some(dir), Some(_)) => beyond_paper(&RunFolder::open(dir)?.cfg.run, req.shield_margin),
+                _ if agent == Agent::Frontier => FRONTIER.into(),
+                _ => String::new(),
+            };
+            cells.push(Cell { agent: name.into(), world: world.name().into(), run, beyond_paper, summary });
+        }
+    }
+    let command = format!("cargo run --release -- report{}", req.shield_margin.map_or(String::new(), |m| format!(" --shield-margin {m}")));
+    let table = table_md(&cells, &command);
+    write_atomic(&req.out, table.as_bytes())?;
+    write_atomic(&req.out.with_extension("json"), serde_json::to_string_pretty(&cells)?.as_bytes())?;
+    Ok(table)
 }
 
 fn paper(agent: &str, world: &str) -> (f64, f64) {

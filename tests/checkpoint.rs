@@ -1,6 +1,6 @@
 //! Checkpoints: a run saved and resumed continues exactly like an uninterrupted one on the
 //! CPU backend (networks, targets, Adam state, replay, counters, RNGs, envs); a missing or
-//! corrupt checkpoint is a clear error naming the file.
+//! corrupt checkpoint, run folder or policy file is a clear error naming the file.
 
 use std::path::PathBuf;
 
@@ -72,4 +72,63 @@ fn a_missing_or_corrupt_checkpoint_is_an_error_naming_the_file() {
         let err = format!("{:#}", checkpoint::load(&bad, &device).err().expect("corrupt file fails"));
         assert!(err.contains(&bad.display().to_string()) && err.contains("checkpoint"), "{err}");
     }
+}
+
+/// A copy of the committed run folder `run` (config, encoders, policy) in a scratch folder.
+fn copy_run(run: &str, name: &str) -> PathBuf {
+    let dir = scratch(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    for file in ["config.toml", "encoder.bpk", "encoder-near.bpk", "policy.bpk"] {
+        let from = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(run).join(file);
+        if from.exists() {
+            std::fs::copy(&from, dir.join(file)).unwrap();
+        }
+    }
+    dir
+}
+
+#[test]
+fn run_folders_open_their_committed_policies() {
+    use hrlnav::run::{AgentKind, RunFolder};
+    let device = Device::flex();
+    for (run, agent, name) in [("results/flat/mazes", AgentKind::Flat, "flat"), ("results/hrl/rooms", AgentKind::Hrl, "hrl")] {
+        let folder = RunFolder::open(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(run)).unwrap();
+        assert_eq!(folder.cfg.run.agent, agent);
+        let policy = folder.policy(agent, &device, None).unwrap();
+        assert_eq!(policy.name(), name);
+    }
+}
+
+#[test]
+fn a_missing_or_corrupt_policy_is_an_error_naming_the_file() {
+    use hrlnav::run::{AgentKind, RunFolder};
+    let device = Device::flex();
+    let good = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/flat/mazes/policy.bpk")).unwrap();
+    let hrl = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/hrl/rooms/policy.bpk")).unwrap();
+    let cases: [(&str, Option<&[u8]>, &str); 4] = [
+        ("missing", None, "cannot read the file"),
+        ("garbage", Some(b"not a policy at all"), "not a burnpack file"),
+        ("truncated", Some(&good[..good.len() / 2]), "policy.bpk"),
+        ("hrl-in-flat", Some(&hrl), "format `hrlnav-hrl-policy/1` is not `hrlnav-flat-policy/1`"),
+    ];
+    for (name, bytes, why) in cases {
+        let dir = copy_run("results/flat/mazes", &format!("policy-{name}"));
+        let path = dir.join("policy.bpk");
+        match bytes {
+            Some(b) => std::fs::write(&path, b).unwrap(),
+            None => std::fs::remove_file(&path).unwrap(),
+        }
+        let folder = RunFolder::open(&dir).unwrap();
+        let err = format!("{:#}", folder.policy(AgentKind::Flat, &device, None).err().expect("a bad policy file fails"));
+        assert!(err.contains(&path.display().to_string()) && err.contains(why), "{name}: {err}");
+    }
+    // A run folder without its config, or with a corrupt encoder, names what is wrong.
+    let dir = copy_run("results/flat/mazes", "no-config");
+    std::fs::remove_file(dir.join("config.toml")).unwrap();
+    let err = format!("{:#}", RunFolder::open(&dir).err().expect("no config.toml fails"));
+    assert!(err.contains(&format!("{} is not a run folder", dir.display())) && err.contains("config.toml"), "{err}");
+    let dir = copy_run("results/flat/mazes", "bad-encoder");
+    std::fs::write(dir.join("encoder.bpk"), b"no encoder").unwrap();
+    let err = format!("{:#}", RunFolder::open(&dir).unwrap().policy(AgentKind::Flat, &device, None).err().expect("a bad encoder fails"));
+    assert!(err.contains(&dir.join("encoder.bpk").display().to_string()), "{err}");
 }

@@ -225,3 +225,27 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     let out = hrlnav(&["train-vae", "--grid", "near", "--data", data.to_str().unwrap(), "--out", dir.join("none").to_str().unwrap(), "--resume"]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("checkpoint.bpk"));
 }
+
+#[test]
+fn eval_refuses_what_does_not_fit_the_agent_and_names_a_bad_run_folder() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let flat = root.join("results/flat/mazes");
+    for (args, expected) in [
+        (vec!["eval", "--agent", "random", "--shield-margin", "0.03", "--trials", "1"], "--shield-margin is for trained agents".to_string()),
+        (vec!["eval", "--agent", "frontier", "--run", flat.to_str().unwrap(), "--trials", "1"], "--run is for trained agents".to_string()),
+        (vec!["eval", "--agent", "hrl", "--trials", "1"], "--agent hrl needs --run DIR".to_string()),
+        (
+            vec!["eval", "--agent", "flat", "--run", flat.to_str().unwrap(), "--shield-margin", "-0.1", "--trials", "1"],
+            "--shield-margin must be >= 0".to_string(),
+        ),
+        (vec!["eval", "--agent", "flat", "--run", "/nonexistent/run", "--trials", "1"], "/nonexistent/run is not a run folder".to_string()),
+        (
+            vec!["eval", "--agent", "hrl", "--run", flat.to_str().unwrap(), "--trials", "1"],
+            format!("cannot load {}: format `hrlnav-flat-policy/1` is not `hrlnav-hrl-policy/1`", flat.join("policy.bpk").display()),
+        ),
+    ] {
+        let out = hrlnav(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(&expected), "{args:?}: {err}");
+    }
+}

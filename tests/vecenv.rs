@@ -150,3 +150,57 @@ fn reaching_the_target_pays_the_reach_reward() {
     }
     assert!(reached as f64 >= 0.8 * ended as f64 && reached > 20, "reached {reached} of {ended}");
 }
+
+#[test]
+fn next_obs_is_the_final_observation_where_the_episode_ended_and_obs_elsewhere() {
+    let mut cfg = Config::default();
+    cfg.episode.max_steps_mazes = 25;
+    let n = 12;
+    let mut env = VecEnv::cpu(&cfg, WorldKind::Mazes, n).unwrap();
+    env.reset(5).unwrap();
+    // Full speed ahead, some envs turning: collisions, time-outs and envs that go on mix.
+    let actions: Vec<Action> = (0..n).map(|i| Action { v: 0.5, omega: if i % 3 == 0 { 1.0 } else { 0.0 } }).collect();
+    let (mut with_ends, mut without) = (0, 0);
+    for _ in 0..60 {
+        let out = env.step(&actions).unwrap();
+        let next = out.next_obs();
+        let fin = out.final_obs;
+        if fin.env.is_empty() {
+            assert!(matches!(next, std::borrow::Cow::Borrowed(_)), "no copy when no episode ended");
+            without += 1;
+        } else {
+            with_ends += 1;
+        }
+        assert_eq!(next.n, n);
+        let rows: Vec<f32> = (0..n).map(|i| i as f32).collect();
+        let finals: Vec<f32> = fin.env.iter().map(|&i| -(i as f32)).collect();
+        let spliced = out.splice_final(&rows, &finals);
+        for i in 0..n {
+            let ended = fin.env.iter().position(|&e| e == i);
+            assert_eq!(ended.is_some(), out.info[i].is_some(), "env {i}");
+            let (src, row) = match ended {
+                Some(k) => (&fin.obs, k),
+                None => (out.obs, i),
+            };
+            assert_eq!(next.row(i).ranges, src.row(row).ranges, "env {i}");
+            assert_eq!(next.row(i).hits, src.row(row).hits, "env {i}");
+            assert_eq!(next.row(i).far, src.row(row).far, "env {i}");
+            assert_eq!(next.row(i).near, src.row(row).near, "env {i}");
+            assert_eq!(next.row(i).velocity, src.row(row).velocity, "env {i}");
+            assert_eq!(next.row(i).odometry, src.row(row).odometry, "env {i}");
+            let (o, r) = out.next_row(i);
+            assert_eq!(o.row(r).far, src.row(row).far, "env {i}");
+            let state = match ended {
+                Some(k) => fin.states[k],
+                None => out.states[i],
+            };
+            assert_eq!(out.next_state(i), state, "env {i}");
+            assert_eq!(spliced[i], if ended.is_some() { -(i as f32) } else { i as f32 });
+            if ended.is_some() {
+                // The env's row of `obs` is already the next episode's.
+                assert_ne!(next.row(i).ranges, out.obs.row(i).ranges, "env {i}");
+            }
+        }
+    }
+    assert!(with_ends > 0 && without > 0, "both kinds of step ({with_ends} with ends, {without} without)");
+}

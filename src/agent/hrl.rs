@@ -829,14 +829,11 @@ impl HrlAgent {
     }
 }
 
-/// The odometry of env `i`'s last step: from its final observation when the episode ended
-/// (its row of `out.obs` already belongs to the next episode).
+/// The odometry of env `i`'s last step, from the observation the step led to (the final one
+/// when the episode ended: its row of `out.obs` already belongs to the next episode).
 pub fn last_odometry(out: &StepOutput, i: usize) -> [f32; 3] {
-    let odo = match out.final_obs.env.iter().position(|&e| e == i) {
-        Some(k) => &out.final_obs.obs.odometry[3 * k..3 * k + 3],
-        None => &out.obs.odometry[3 * i..3 * i + 3],
-    };
-    odo.try_into().expect("3 floats")
+    let (obs, k) = out.next_row(i);
+    obs.odometry[3 * k..3 * k + 3].try_into().expect("3 floats")
 }
 
 /// A goal or subgoal as drawn in pictures.

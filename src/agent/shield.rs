@@ -139,6 +139,63 @@ fn arc_point(v: f32, omega: f32, t: f32) -> Vec2 {
     Vec2::new(v / omega * turn.sin(), v / omega * (1.0 - turn.cos()))
 }
 
+/// Which safety filter an agent runs behind: the one decision behind every trainer, policy
+/// loader, evaluation and report line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SafetyFilter {
+    /// None: the paper's design.
+    Off,
+    /// The filter its run trained behind (`flat.shield_margin`, `hrl.shield_margin`), margin
+    /// m: part of the agent, which acts and learns behind it.
+    Trained(f32),
+    /// A filter its run trained without, added for deployment (`--shield-margin`), margin m:
+    /// wraps the trained policy ([`Shielded`]).
+    Deployed(f32),
+}
+
+impl SafetyFilter {
+    /// For an agent whose run trained with margin `trained` (if any), deployed asking for
+    /// `deployed` (if any): the run's own filter wins, since the agent learned behind it;
+    /// without one, the deployed margin.
+    pub fn choose(trained: Option<f32>, deployed: Option<f32>) -> Self {
+        match (trained, deployed) {
+            (Some(m), _) => Self::Trained(m),
+            (None, Some(m)) => Self::Deployed(m),
+            (None, None) => Self::Off,
+        }
+    }
+
+    /// The margin, m, whichever filter it is.
+    pub fn margin(self) -> Option<f32> {
+        match self {
+            Self::Off => None,
+            Self::Trained(m) | Self::Deployed(m) => Some(m),
+        }
+    }
+
+    /// The filter the agent holds itself (the one it trained with), for `sim`'s lidar and robot.
+    pub fn agent_shield(self, sim: &Config) -> Result<Option<Shield>> {
+        Shield::for_sim(sim, if let Self::Trained(m) = self { Some(m) } else { None })
+    }
+
+    /// `policy`, behind the deployed filter if this is one.
+    pub fn deploy(self, policy: Box<dyn Policy>, sim: &Config) -> Result<Box<dyn Policy>> {
+        Ok(match self {
+            Self::Deployed(m) => Box::new(Shielded::new(policy, Shield::for_sim(sim, Some(m))?.expect("a margin gives a filter"))),
+            _ => policy,
+        })
+    }
+
+    /// The report's words for it (`hrlnav report`'s column "beyond the paper").
+    pub fn describe(self) -> Option<String> {
+        match self {
+            Self::Off => None,
+            Self::Trained(m) => Some(format!("safety filter ({:.0} cm)", m * 100.0)),
+            Self::Deployed(m) => Some(format!("safety filter at evaluation only ({:.0} cm)", m * 100.0)),
+        }
+    }
+}
+
 /// A trained policy deployed behind the filter (`hrlnav eval|render|report --shield-margin`):
 /// how a policy trained without it does with it. Everything but the commands is the inner
 /// policy's.

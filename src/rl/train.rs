@@ -175,3 +175,104 @@ pub struct EvalResult {
 fn pendulum_bounds() -> ActionBounds {
     ActionBounds::new(vec![-pendulum::MAX_TORQUE as f32], vec![pendulum::MAX_TORQUE as f32])
 }
+
+/// What `hrlnav td3 --task pendulum` trains.
+#[derive(Debug, Clone, Default)]
+pub struct Td3Request {
+    /// TOML file overriding any subset of the task's embedded defaults (a new run only).
+    pub config: Option<std::path::PathBuf>,
+    /// Seed of a new run.
+    pub seed: u64,
+    /// Continue the run saved in this checkpoint (its config and seed apply).
+    pub resume: Option<std::path::PathBuf>,
+    /// Env transitions in total, all envs together, the checkpoint's included; defaults to
+    /// `train.steps`.
+    pub steps: Option<u64>,
+    /// Write a checkpoint here at the end, and every `checkpoint_every` steps.
+    pub checkpoint: Option<std::path::PathBuf>,
+    pub checkpoint_every: Option<u64>,
+    /// Hide the progress bar.
+    pub quiet: bool,
+}
+
+/// `hrlnav td3 --task pendulum`: trains a new or resumed run on `device` to `steps`,
+/// checkpointing as asked, and evaluates it.
+pub fn run_pendulum(req: &Td3Request, device: &Device) -> Result<Td3Report> {
+    let mut trainer = match &req.resume {
+        Some(path) => super::checkpoint::load(path, device)?,
+        None => Trainer::new(TaskConfig::load_pendulum(req.config.as_deref())?, req.seed, device)?,
+    };
+    let total = req.steps.unwrap_or(trainer.config().train.steps);
+    let (start_steps, start_updates) = (trainer.steps(), trainer.agent().updates());
+    let bar = if req.quiet { indicatif::ProgressBar::hidden() } else { crate::progress::bar(total, "steps") };
+    let chunk = req.checkpoint_every.unwrap_or(1000).max(1);
+    let t0 = std::time::Instant::now();
+    while trainer.steps() < total {
+        trainer.train(total.min(trainer.steps() + chunk));
+        bar.set_position(trainer.steps());
+        if let (Some(path), Some(_)) = (&req.checkpoint, req.checkpoint_every) {
+            super::checkpoint::save(&trainer, path)?;
+        }
+    }
+    let wall_s = t0.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    if let Some(path) = &req.checkpoint {
+        super::checkpoint::save(&trainer, path)?;
+    }
+    let eval = trainer.evaluate(trainer.config().train.eval_episodes);
+    let updates = trainer.agent().updates() - start_updates;
+    Ok(Td3Report {
+        task: "pendulum".into(),
+        steps: trainer.steps(),
+        steps_this_run: trainer.steps() - start_steps,
+        seed: trainer.seed(),
+        mean_return: eval.mean_return,
+        std_return: eval.std_return,
+        eval_episodes: trainer.config().train.eval_episodes,
+        wall_s,
+        updates,
+        updates_per_sec: updates as f64 / wall_s,
+        hidden: trainer.config().td3.hidden.clone(),
+        envs: trainer.config().train.envs,
+    })
+}
+
+/// What `hrlnav td3` prints. `wall_s` and `updates_per_sec` cover this run's training
+/// (collection and updates, not the evaluation), as the Stable-Baselines3 peer measures.
+#[derive(Debug, Clone, Serialize)]
+pub struct Td3Report {
+    pub task: String,
+    /// Env transitions collected in total (including a resumed checkpoint's).
+    pub steps: u64,
+    pub steps_this_run: u64,
+    pub seed: u64,
+    pub mean_return: f64,
+    pub std_return: f64,
+    pub eval_episodes: usize,
+    pub wall_s: f64,
+    /// Gradient updates in this run.
+    pub updates: u64,
+    pub updates_per_sec: f64,
+    pub hidden: Vec<usize>,
+    pub envs: usize,
+}
+
+impl Td3Report {
+    /// A readable summary.
+    pub fn table(&self) -> String {
+        format!(
+            "td3 {} seed {}: {} steps, return {:.1} ± {:.1} over {} episodes\ntraining {:.1} s, {} updates, {:.1} updates/s (hidden {:?}, {} envs)",
+            self.task,
+            self.seed,
+            self.steps,
+            self.mean_return,
+            self.std_return,
+            self.eval_episodes,
+            self.wall_s,
+            self.updates,
+            self.updates_per_sec,
+            self.hidden,
+            self.envs
+        )
+    }
+}

@@ -3,13 +3,16 @@
 //! Autoreset happens within `step`: an env that terminates (target or collision) or is
 //! truncated (step limit) reports its final observation in [`StepOutput::final_obs`] and its
 //! [`EpisodeInfo`], and its row of `obs` already shows the first observation of a new
-//! episode in a new world. Env `i` draws all its worlds from one RNG seeded `seed + i`, so a
+//! episode in a new world. [`StepOutput::next_obs`] is what the step led to in every env (as
+//! EnvPool's and Gymnasium's `next_obs`): the final observation where the episode ended, the
+//! row of `obs` elsewhere. Env `i` draws all its worlds from one RNG seeded `seed + i`, so a
 //! run is reproducible bit for bit whatever the number of rayon threads.
 //!
 //! A collision ends the episode (the paper's design), unless a trainer asked otherwise with
 //! [`VecEnv::set_collisions_end_episodes`]: then it costs the collision reward and stops
 //! the robot at the wall, and the episode goes on.
 
+use std::borrow::Cow;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
@@ -19,7 +22,8 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use super::robot::{self, Action, RobotParams, RobotState};
-use super::sensor::{Observations, Rows, SensorBackend, SensorSpec, SensorTiming};
+use super::sensor::gpu::GridReadback;
+use super::sensor::{Observations, Rows, SensorBackend, SensorSpec, SensorTiming, open_backend};
 use crate::config::{Config, CurriculumConfig, RewardConfig, WorldKind};
 use crate::world::{World, WorldParams, geodesic};
 
@@ -81,6 +85,53 @@ pub struct StepOutput<'a> {
     /// `Some` for the envs whose episode ended in this step.
     pub info: &'a [Option<EpisodeInfo>],
     pub final_obs: &'a FinalObservations,
+}
+
+impl<'a> StepOutput<'a> {
+    /// Where env `i`'s next observation (what its step led to) is: `(final_obs.obs, k)` where
+    /// its episode ended in this step, `(obs, i)` elsewhere.
+    pub fn next_row(&self, i: usize) -> (&'a Observations, usize) {
+        match self.final_obs.env.binary_search(&i) {
+            Ok(k) => (&self.final_obs.obs, k),
+            Err(_) => (self.obs, i),
+        }
+    }
+
+    /// The robot's state after env `i`'s step: the final one where its episode ended.
+    pub fn next_state(&self, i: usize) -> RobotState {
+        match self.final_obs.env.binary_search(&i) {
+            Ok(k) => self.final_obs.states[k],
+            Err(_) => self.states[i],
+        }
+    }
+
+    /// The observations the step led to, `[N, …]`: `obs` with the final observation of every
+    /// env whose episode ended spliced into its row. Borrowed, without a copy, when no episode
+    /// ended; a copy of `obs` otherwise.
+    pub fn next_obs(&self) -> Cow<'a, Observations> {
+        if self.final_obs.env.is_empty() {
+            return Cow::Borrowed(self.obs);
+        }
+        let mut next = self.obs.clone();
+        for (k, &i) in self.final_obs.env.iter().enumerate() {
+            next.copy_row(i, &self.final_obs.obs, k);
+        }
+        Cow::Owned(next)
+    }
+
+    /// `of_obs` (`[N, w]`, anything computed row by row from `obs`, such as encoded grids) with
+    /// the rows of the envs whose episode ended replaced by `of_final` (`[K, w]`, the same
+    /// computed from `final_obs.obs`): that quantity of the next observations, computed once
+    /// for the envs that go on.
+    pub fn splice_final<T: Copy>(&self, of_obs: &[T], of_final: &[T]) -> Vec<T> {
+        let w = of_obs.len() / self.obs.n.max(1);
+        assert_eq!(of_final.len(), self.final_obs.env.len() * w, "one row of width {w} per ended env");
+        let mut next = of_obs.to_vec();
+        for (k, &i) in self.final_obs.env.iter().enumerate() {
+            next[i * w..(i + 1) * w].copy_from_slice(&of_final[k * w..(k + 1) * w]);
+        }
+        next
+    }
 }
 
 impl StepTiming {
@@ -161,6 +212,12 @@ impl VecEnv {
             collisions_end_episodes: true,
             timing: StepTiming::default(),
         })
+    }
+
+    /// `n` envs of world family `kind` sensed by `cfg`'s `sim.backend`, grids read back as
+    /// `readback` says.
+    pub fn open(cfg: &Config, kind: WorldKind, n: usize, readback: GridReadback) -> Result<Self> {
+        Self::new(cfg, kind, n, open_backend(cfg, cfg.sim.backend, readback)?)
     }
 
     /// A CPU-sensed VecEnv (the reference backend).

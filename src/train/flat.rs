@@ -17,22 +17,19 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{
-    Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, open_run, read_encoder, read_state, write_run_files,
-};
-use crate::agent::flat::{ACT_DIM, FlatObserver, FlatPolicy, action_bounds, to_actions};
+use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, write_run_files};
+use crate::agent::flat::{ACT_DIM, FlatObserver, action_bounds, to_actions};
 use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
-use crate::rl::checkpoint::{load_nets, load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
+use crate::run::{FLAT_POLICY_FORMAT, RunFolder, encoder_file};
 use crate::sim::{Action, VecEnv};
-use crate::vae::{GridEncoder, GridKind, TrainedVae};
+use crate::vae::{GridEncoder, GridKind};
 
 /// Value of the checkpoint's `format` metadata entry.
 pub const FORMAT: &str = "hrlnav-flat-checkpoint/1";
-/// Value of the policy file's `format` metadata entry.
-pub const POLICY_FORMAT: &str = "hrlnav-flat-policy/1";
 const SEED_STRIDE: u64 = 1 << 32;
 /// A resumed run's envs start new episodes from seeds `seed + (k + 1)·2⁴⁰` (`k` = resumes
 /// before), far from the first start's `seed + i` and from evaluation seeds.
@@ -63,7 +60,7 @@ pub struct FlatTrainer {
     replay: ReplayBuffer,
     bounds: ActionBounds,
     observer: FlatObserver,
-    /// The safety filter `flat.shield_margin` asks for.
+    /// The safety filter the run trains behind ([`crate::run::RunSections::filter`]).
     shield: Option<Shield>,
     /// Warm-up actions and exploration noise.
     rng: Pcg64Mcg,
@@ -90,18 +87,10 @@ impl FlatTrainer {
     }
 
     fn start(cfg: RunConfig, encoder_weights: Vec<u8>, device: &Device, resumes: u64) -> Result<Self> {
-        let trained = TrainedVae::from_bytes(&encoder_weights, device, "(the run's encoder)")?;
-        anyhow::ensure!(trained.grid == GridKind::Far, "the flat agent needs the far grid's encoder, got the {} one", trained.grid.name());
-        anyhow::ensure!(
-            trained.config.size == cfg.sim.grids.far.size as usize,
-            "the encoder reads {0}×{0} grids, the simulator makes {1}×{1}",
-            trained.config.size,
-            cfg.sim.grids.far.size
-        );
-        let encoder = GridEncoder::new(trained, device);
+        let encoder = cfg.encoder(&encoder_weights, GridKind::Far, device)?;
         let t = &cfg.run.train;
         let env = cfg.training_env()?;
-        let observer = observer(&cfg)?;
+        let observer = cfg.run.flat.observer(&cfg.sim)?;
         let obs_dim = observer.dim(encoder.latent());
         let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));
         let curriculum = Curriculum::new(&cfg.run.schedule);
@@ -109,7 +98,7 @@ impl FlatTrainer {
             replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
             bounds: action_bounds(env.robot()),
             observer,
-            shield: Shield::for_sim(&cfg.sim, cfg.run.flat.shield_margin)?,
+            shield: cfg.run.filter(None).agent_shield(&cfg.sim)?,
             rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
             steps: 0,
             episodes: 0,
@@ -183,16 +172,14 @@ impl FlatTrainer {
         let t_encode = Instant::now();
         let mut next = Vec::new();
         self.observer.observe(&self.encoder.encode(&out.obs.far), out.obs, &mut next);
-        let mut next_for_replay = next.clone();
         let fin = out.final_obs;
-        if !fin.env.is_empty() {
+        let next_for_replay = if fin.env.is_empty() {
+            next.clone()
+        } else {
             let mut last = Vec::new();
             self.observer.observe(&self.encoder.encode(&fin.obs.far), &fin.obs, &mut last);
-            let d = next.len() / n;
-            for (k, &i) in fin.env.iter().enumerate() {
-                next_for_replay[i * d..(i + 1) * d].copy_from_slice(&last[k * d..(k + 1) * d]);
-            }
-        }
+            out.splice_final(&next, &last)
+        };
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
         self.replay.push(&self.obs, &normalized, &reward, &next_for_replay, out.terminated);
         self.obs = next;
@@ -218,7 +205,7 @@ impl FlatTrainer {
         self.wall_before + self.started.elapsed().as_secs_f64()
     }
 
-    /// Writes every run file to `dir` atomically (see the module docs of [`super`]).
+    /// Writes every run file to `dir` atomically (see [`crate::run`]).
     fn save_files(&self, dir: &Path) -> Result<()> {
         let state = State {
             steps: self.steps,
@@ -237,12 +224,12 @@ impl FlatTrainer {
             dir,
             RunFiles {
                 cfg: &self.cfg,
-                encoders: &[("encoder.bpk", &self.encoder_bytes)],
+                encoders: &[(encoder_file(GridKind::Far), &self.encoder_bytes)],
                 checkpoint: [td3_entries("", &self.agent)?, replay_entries("", &self.replay)].concat(),
                 checkpoint_format: FORMAT,
                 state: serde_json::to_string(&state)?,
                 policy: td3_entries("", &self.agent)?.into_iter().filter(|t| t.name == "nets").collect(),
-                policy_format: POLICY_FORMAT,
+                policy_format: FLAT_POLICY_FORMAT,
                 metrics_csv: metrics_csv(&self.log),
                 curves: learning_curves(&format!("flat agent, {}", self.cfg.sim.world.kind.name()), &self.log),
             },
@@ -252,14 +239,14 @@ impl FlatTrainer {
     /// Continues the run in `dir`: its config, encoder and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
     pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
-        let (cfg, reader) = open_run(dir, "checkpoint.bpk", FORMAT)?;
-        let encoder = read_encoder(dir, "encoder.bpk", device)?;
-        let path = dir.join("checkpoint.bpk");
-        let state: State = read_state(&reader, &path)?;
-        let mut trainer = Self::start(cfg, encoder, device, state.resumes + 1)?;
-        let ctx = || format!("cannot resume from checkpoint {}", path.display());
-        load_td3(&reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
-        load_replay(&reader, "", &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
+        let run = RunFolder::open(dir)?;
+        let checkpoint = run.checkpoint(FORMAT)?;
+        let encoder = run.encoder(GridKind::Far, device)?;
+        let state: State = checkpoint.state()?;
+        let mut trainer = Self::start(run.cfg, encoder, device, state.resumes + 1)?;
+        let ctx = || format!("cannot resume from checkpoint {}", checkpoint.path.display());
+        load_td3(&checkpoint.reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
+        load_replay(&checkpoint.reader, "", &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
         trainer.rng = state.explore_rng;
         trainer.steps = state.steps;
         trainer.episodes = state.episodes;
@@ -269,27 +256,6 @@ impl FlatTrainer {
         trainer.reset_envs()?;
         Ok(trainer)
     }
-}
-
-/// The trained flat agent of the run in `dir` (`policy.bpk`: the networks alone, small
-/// enough to commit), for evaluation and pictures.
-pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy)> {
-    let (cfg, reader) = open_run(dir, "policy.bpk", POLICY_FORMAT)?;
-    let encoder_bytes = read_encoder(dir, "encoder.bpk", device)?;
-    let trained = TrainedVae::from_bytes(&encoder_bytes, device, "(the run's encoder)")?;
-    let encoder = GridEncoder::new(trained, device);
-    let observer = observer(&cfg)?;
-    let mut agent = Td3::new(cfg.run.td3.clone(), observer.dim(encoder.latent()), ACT_DIM, device, 0);
-    load_nets(&reader, "", &mut agent).with_context(|| format!("cannot load {}", dir.join("policy.bpk").display()))?;
-    let shield = Shield::for_sim(&cfg.sim, cfg.run.flat.shield_margin)?;
-    Ok((cfg, FlatPolicy::new(encoder, agent, observer, shield)))
-}
-
-/// The observer `cfg`'s `[flat]` section asks for.
-fn observer(cfg: &RunConfig) -> Result<FlatObserver> {
-    let (f, beams) = (&cfg.run.flat, crate::sim::sensor::LidarSpec::from_config(&cfg.sim.lidar)?.beams as usize);
-    anyhow::ensure!(f.lidar_sectors <= beams, "field `flat.lidar_sectors` ({}) must not exceed the lidar's {beams} beams", f.lidar_sectors);
-    Ok(FlatObserver { robot: crate::sim::robot::RobotParams::from_config(&cfg.sim), lidar_sectors: f.lidar_sectors, lidar_range: f.lidar_range })
 }
 
 impl RunTrainer for FlatTrainer {

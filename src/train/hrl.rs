@@ -38,7 +38,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::{Bytes, Reader, Tensor as PackTensor};
+use burn::store::burn_pack::Tensor as PackTensor;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use glam::Vec2;
@@ -47,32 +47,29 @@ use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files};
-use crate::agent::frontier::FrontierMapper;
+use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, write_run_files};
 use crate::agent::hrl::{
-    EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act,
-    r_prog, reached,
+    EnvLayers, Explore, HrlAgent, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act, r_prog, reached,
 };
-use crate::agent::shield::Shield;
 use crate::render::chart::{Chart, Series};
-use crate::rl::checkpoint::{bytes_entry, entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
+use crate::run::{RunFolder, load_p3};
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
-use crate::vae::{GridEncoder, GridKind, TrainedVae};
+use crate::vae::GridKind;
 
 /// Value of the checkpoint's `format` metadata entry.
 pub const FORMAT: &str = "hrlnav-hrl-checkpoint/1";
-/// Value of the policy file's `format` metadata entry.
-pub const POLICY_FORMAT: &str = "hrlnav-hrl-policy/1";
+pub use crate::run::HRL_POLICY_FORMAT as POLICY_FORMAT;
 const SEED_STRIDE: u64 = 1 << 32;
 /// As the flat trainer: a resumed run's envs start from seeds `seed + (k + 1)·2⁴⁰`.
 const RESUME_STRIDE: u64 = 1 << 40;
 /// Weight of the newest transition in a layer's running reward.
 const RUNNING_RATE: f32 = 1e-3;
 const LAYERS: [Layer; 3] = [Layer::L1, Layer::L2, Layer::L3];
-const PREFIX: [&str; 3] = ["l1.", "l2.", "l3."];
+use crate::run::HRL_LAYER_PREFIX as PREFIX;
 
 fn idx(layer: Layer) -> usize {
     match layer {
@@ -320,29 +317,6 @@ fn layer_agent(agent: &mut HrlAgent, layer: Layer) -> &mut Td3 {
     }
 }
 
-/// The hierarchy of a run config with the encoders `far`, `near` (weights files' bytes).
-fn build_agent(cfg: &RunConfig, far: &[u8], near: &[u8], device: &Device, seed: u64) -> Result<HrlAgent> {
-    let encoder = |bytes: &[u8], kind: GridKind, size: u32| -> Result<GridEncoder> {
-        let trained = TrainedVae::from_bytes(bytes, device, &format!("(the run's {} encoder)", kind.name()))?;
-        anyhow::ensure!(trained.grid == kind, "expected the {} grid's encoder, got the {} one", kind.name(), trained.grid.name());
-        anyhow::ensure!(
-            trained.config.size == size as usize,
-            "the {} encoder reads {1}×{1} grids, the simulator makes {2}×{2}",
-            kind.name(),
-            trained.config.size,
-            size
-        );
-        Ok(GridEncoder::new(trained, device))
-    };
-    let far = encoder(far, GridKind::Far, cfg.sim.grids.far.size)?;
-    let near = encoder(near, GridKind::Near, cfg.sim.grids.near.size)?;
-    let robot = RobotParams::from_config(&cfg.sim);
-    let frontier = cfg.run.hrl.l3_frontier.then(|| FrontierMapper::for_sim(&cfg.sim)).transpose()?;
-    Ok(HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, robot, device, seed)
-        .with_shield(Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin)?)
-        .with_frontier(frontier))
-}
-
 impl HrlTrainer {
     /// A fresh run with the far and near encoders' weights files' bytes, on `device`.
     pub fn new(cfg: RunConfig, far: Vec<u8>, near: Vec<u8>, device: &Device) -> Result<Self> {
@@ -351,7 +325,7 @@ impl HrlTrainer {
 
     fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &Device, resumes: u64) -> Result<Self> {
         let t = &cfg.run.train;
-        let agent = build_agent(&cfg, &encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
+        let agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
         let env = cfg.training_env()?;
         let h = &cfg.run.hrl;
         let beams = env.obs().beams;
@@ -465,18 +439,10 @@ impl HrlTrainer {
         let odometry: Vec<[f32; 3]> = (0..n).map(|i| last_odometry(&out, i)).collect();
         let infos: Vec<_> = out.info.to_vec();
         let collided = out.collided.to_vec();
-        // Next observations' grids: the final ones for ended episodes.
-        let mut next_far = out.obs.far.clone();
-        let mut next_near = out.obs.near.clone();
-        let mut next_ranges = out.obs.ranges.clone();
-        let mut next_hits = out.obs.hits.clone();
+        // Next observations: the final ones for ended episodes.
+        let next = out.next_obs().into_owned();
+        let (next_far, next_near, next_ranges, next_hits) = (&next.far, &next.near, &next.ranges, &next.hits);
         let (ff, nf, nb) = (out.obs.far_floats, out.obs.near_floats, out.obs.beams);
-        for (k, &i) in out.final_obs.env.iter().enumerate() {
-            next_far[i * ff..(i + 1) * ff].copy_from_slice(&out.final_obs.obs.far[k * ff..(k + 1) * ff]);
-            next_near[i * nf..(i + 1) * nf].copy_from_slice(&out.final_obs.obs.near[k * nf..(k + 1) * nf]);
-            next_ranges[i * nb..(i + 1) * nb].copy_from_slice(&out.final_obs.obs.ranges[k * nb..(k + 1) * nb]);
-            next_hits[i * nb..(i + 1) * nb].copy_from_slice(&out.final_obs.obs.hits[k * nb..(k + 1) * nb]);
-        }
 
         // p3's "not reached" samples from random running envs' current observations.
         let running: Vec<usize> = (0..n).filter(|&i| !ended[i]).collect();
@@ -732,12 +698,13 @@ impl HrlTrainer {
     /// Continues the run in `dir`: its config, encoders and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
     pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
-        let (cfg, reader) = open_run(dir, "checkpoint.bpk", FORMAT)?;
-        let far = read_encoder(dir, "encoder.bpk", device)?;
-        let near = read_encoder(dir, "encoder-near.bpk", device)?;
-        let path = dir.join("checkpoint.bpk");
-        let state: State = read_state(&reader, &path)?;
-        let mut t = Self::start(cfg, [far, near], device, state.resumes + 1)?;
+        let run = RunFolder::open(dir)?;
+        let checkpoint = run.checkpoint(FORMAT)?;
+        let far = run.encoder(GridKind::Far, device)?;
+        let near = run.encoder(GridKind::Near, device)?;
+        let (reader, path) = (&checkpoint.reader, &checkpoint.path);
+        let state: State = checkpoint.state()?;
+        let mut t = Self::start(run.cfg, [far, near], device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
         for layer in LAYERS {
             let k = idx(layer);
@@ -768,16 +735,6 @@ impl HrlTrainer {
         t.reset_envs()?;
         Ok(t)
     }
-}
-
-/// Restores `p3`'s network (and with `optim` its Adam state).
-fn load_p3(reader: &Reader, agent: &mut HrlAgent, optim: bool) -> Result<()> {
-    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, "p3.net")?)));
-    agent.p3.net.load_from(&mut store).context("entry `p3.net` does not fit the configured p3")?;
-    if optim {
-        agent.p3.optim = agent.p3.optim.clone().from_bytes(Bytes::from_bytes_vec(entry(reader, "p3.optim")?)).context("invalid entry `p3.optim`")?;
-    }
-    Ok(())
 }
 
 impl RunTrainer for HrlTrainer {
@@ -840,19 +797,4 @@ impl RunTrainer for HrlTrainer {
     fn wall_s(&self) -> f64 {
         HrlTrainer::wall_s(self)
     }
-}
-
-/// The trained hierarchy of the run in `dir` (`policy.bpk`: the networks alone), for
-/// evaluation and pictures.
-pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, HrlPolicy)> {
-    let (cfg, reader) = open_run(dir, "policy.bpk", POLICY_FORMAT)?;
-    let far = read_encoder(dir, "encoder.bpk", device)?;
-    let near = read_encoder(dir, "encoder-near.bpk", device)?;
-    let mut agent = build_agent(&cfg, &far, &near, device, 0)?;
-    let ctx = || format!("cannot load {}", dir.join("policy.bpk").display());
-    for layer in LAYERS {
-        load_nets(&reader, PREFIX[idx(layer)], layer_agent(&mut agent, layer)).with_context(ctx)?;
-    }
-    load_p3(&reader, &mut agent, false).with_context(ctx)?;
-    Ok((cfg, HrlPolicy::new(agent)))
 }

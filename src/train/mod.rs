@@ -1,26 +1,6 @@
-//! Training runs of the navigation agents: the run config, the curriculum, the metrics, the
-//! run folder and the training loop, shared by the flat agent ([`flat`]) and the hierarchy
-//! ([`hrl`]).
-//!
-//! A run config is one TOML file: the simulator's sections (`[world]`, `[reward]`,
-//! `[episode]`, …) override `configs/default.toml`, and the run's own sections (`agent`,
-//! `[td3]`, `[train]`, `[flat]`, `[hrl]`, `[schedule]`) override `configs/train.toml`. Both are
-//! embedded; an unknown field or a bad value is an error naming the field and the file.
-//!
-//! A run folder holds:
-//!
-//! | file | content |
-//! | --- | --- |
-//! | `config.toml` | the resolved config (every field), what `--resume` and `eval --run` read |
-//! | `encoder.bpk` | the frozen far VAE the run was trained with |
-//! | `encoder-near.bpk` | the frozen near VAE (hierarchy only) |
-//! | `checkpoint.bpk` | networks, Adam state, replay buffer, RNGs, counters, curriculum and metrics |
-//! | `policy.bpk` | the networks alone (what `eval` and `render` load; small enough to commit) |
-//! | `metrics.csv` | one row per `train.log_every` env steps (the hierarchy adds columns per layer) |
-//! | `curves.png` | return and success rate over env steps, raw and Savitzky–Golay smoothed (the hierarchy adds each layer's reward and critic loss) |
-//!
-//! Every file is written atomically, at every `train.checkpoint_every` env steps and at the
-//! end; a killed run loses only the steps after its last checkpoint.
+//! Training runs of the navigation agents: the curriculum, the metrics, the run files and
+//! the training loop, shared by the flat agent ([`flat`]) and the hierarchy ([`hrl`]). The run
+//! config and the run folder's layout are [`crate::run`]'s.
 
 pub mod flat;
 pub mod hrl;
@@ -29,189 +9,128 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
-use burn::store::burn_pack::Reader;
-use burn::tensor::Device;
-
-use crate::agent::hrl::HrlSettings;
-use crate::config::{Config, CurriculumConfig, parse_over_defaults};
-use crate::fsutil::read_burnpack;
+use crate::config::CurriculumConfig;
 use crate::render::chart::{Chart, Series, savitzky_golay};
-use crate::rl::td3::Td3Config;
-use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::sensor::open_backend;
-use crate::sim::{EpisodeInfo, VecEnv};
+pub use crate::run::{AgentKind, CurriculumSchedule, FlatSettings, RunConfig, RunSections, TRAIN_TOML, TrainSettings};
+use crate::run::{CHECKPOINT_FILE, POLICY_FILE, RunFolder};
+use crate::sim::EpisodeInfo;
+use crate::vae::GridKind;
+use flat::FlatTrainer;
+use hrl::HrlTrainer;
 
-/// Embedded defaults of the run sections.
-pub const TRAIN_TOML: &str = include_str!("../../configs/train.toml");
-/// Top-level keys that belong to the run rather than to the simulator.
-const RUN_KEYS: [&str; 6] = ["agent", "td3", "train", "flat", "hrl", "schedule"];
-
-/// Which agent a run trains.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum AgentKind {
-    /// One TD3 actor over the far latent, velocity and last action (the paper's baseline).
-    Flat,
-    /// The three-layer hierarchy, TD3 on every layer.
-    Hrl,
+/// Where `hrlnav train` starts.
+#[derive(Debug, Clone, Copy)]
+pub enum Start<'a> {
+    /// A new run of the run config file `config`, in the folder `out` (which must hold none).
+    Fresh { config: &'a Path, out: &'a Path },
+    /// The run in this folder, from its last checkpoint.
+    Resume(&'a Path),
 }
 
-/// The run's own sections.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RunSections {
-    pub agent: AgentKind,
-    pub td3: Td3Config,
-    pub train: TrainSettings,
-    pub flat: FlatSettings,
-    pub hrl: HrlSettings,
-    pub schedule: CurriculumSchedule,
-}
-
-impl RunSections {
-    /// The safety filter margin the run's agent trains and acts with, if any.
-    pub fn shield_margin(&self) -> Option<f32> {
-        match self.agent {
-            AgentKind::Flat => self.flat.shield_margin,
-            AgentKind::Hrl => self.hrl.shield_margin,
+/// `hrlnav train`: trains the run `start` names on `device` to `steps` env transitions (the
+/// run's `train.steps` if `None`, also when resuming), with a progress bar, writing every run
+/// file as it goes; fresh runs get the shipped encoders.
+pub fn run(start: Start, steps: Option<u64>, device: &Device) -> Result<Trained> {
+    let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
+    match start {
+        Start::Resume(dir) => match RunFolder::open(dir)?.cfg.run.agent {
+            AgentKind::Flat => train_with_progress(FlatTrainer::resume(dir, device)?, dir, steps),
+            AgentKind::Hrl => train_with_progress(HrlTrainer::resume(dir, device)?, dir, steps),
+        },
+        Start::Fresh { config, out } => {
+            anyhow::ensure!(!out.join(CHECKPOINT_FILE).exists(), "{} already holds a run; continue it with --resume {}", out.display(), out.display());
+            let cfg = RunConfig::load(config)?;
+            match cfg.run.agent {
+                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), device)?, out, steps),
+                AgentKind::Hrl => {
+                    let near = crate::vae::shipped_weights(GridKind::Near).to_vec();
+                    train_with_progress(HrlTrainer::new(cfg, far(), near, device)?, out, steps)
+                }
+            }
         }
     }
 }
 
-/// `[train]`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TrainSettings {
-    /// Parallel envs; each vec step adds this many transitions.
-    pub envs: usize,
-    /// Env transitions in total, all envs together; `--steps` overrides.
-    pub steps: u64,
-    /// Env `i` starts seeded `seed + i`; networks `seed + 2³²`, exploration `seed + 2·2³²`.
-    pub seed: u64,
-    /// Env transitions between checkpoints (all run files are rewritten then).
-    pub checkpoint_every: u64,
-    /// Env transitions per row of `metrics.csv`.
-    pub log_every: u64,
-    /// Whether a collision ends a training episode (true: the paper's design). Beyond the
-    /// paper, false: it costs `reward.collision` and stops the robot at the wall, the episode
-    /// goes on, and the hierarchy's (sub)goal under it ends there. Evaluation always ends on
-    /// a collision.
-    #[serde(default = "collisions_end_episodes_default")]
-    pub collisions_end_episodes: bool,
-}
-
-fn collisions_end_episodes_default() -> bool {
-    true
-}
-
-/// `[flat]`: the flat agent's reward, as the top layer's: `r_env + r_act`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FlatSettings {
-    /// `r_act` per step at full forward speed: `r_act = act_reward · v / v_max`, the paper's
-    /// "small reward correlating with the magnitude of the action, to emphasise doing anything".
-    pub act_reward: f32,
-    /// Beyond the paper: the commands pass [`crate::agent::shield::Shield`], which keeps the
-    /// robot this far (m) from every wall return; leave out (the paper's design) for none.
-    #[serde(default)]
-    pub shield_margin: Option<f32>,
-    /// Beyond the paper: the observation ends in the nearest lidar return of this many equal
-    /// sectors ([`crate::agent::lidar_sectors`]); 0 (the paper's design, and runs from
-    /// before this field) for none.
-    #[serde(default)]
-    pub lidar_sectors: usize,
-    /// Those returns are cut to this range, m.
-    #[serde(default = "crate::agent::default_lidar_range")]
-    pub lidar_range: f32,
-}
-
-/// `[schedule]`: the paper's curriculum. Targets start close (a bound on the geodesic
-/// start–target distance of new episodes) and the bound moves out by `increment` whenever
-/// the success rate over the last `window` episodes reaches `success_threshold`; past
-/// `release_at` the bound is dropped.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CurriculumSchedule {
-    /// First bound, m; leave out for no curriculum.
-    pub start_max_geodesic: Option<f32>,
-    pub increment: f32,
-    pub success_threshold: f64,
-    pub window: usize,
-    pub release_at: f32,
-}
-
-/// A complete run config.
+/// What `hrlnav train` did, for its last line.
 #[derive(Debug, Clone)]
-pub struct RunConfig {
-    pub sim: Config,
-    pub run: RunSections,
+pub struct Trained {
+    pub dir: std::path::PathBuf,
+    pub steps: u64,
+    pub episodes: u64,
+    pub updates: u64,
+    pub wall_s: f64,
+    /// Success rate and mean return of the last metrics row (NaN without one).
+    pub success_rate: f64,
+    pub mean_return: f64,
 }
 
-impl RunConfig {
-    /// The `[train] envs` envs a trainer learns in: the configured sensor backend, grids read
-    /// back to the host, collisions ending episodes or not as `[train]` says.
-    pub fn training_env(&self) -> Result<VecEnv> {
-        let sensor = open_backend(&self.sim, self.sim.sim.backend, GridReadback::Host)?;
-        let mut env = VecEnv::new(&self.sim, self.sim.world.kind, self.run.train.envs, sensor)?;
-        env.set_collisions_end_episodes(self.run.train.collisions_end_episodes);
-        Ok(env)
-    }
-
-    /// Reads a run config file.
-    pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {}", path.display()))?;
-        Self::from_toml_str(&text, &path.display().to_string())
-    }
-
-    /// Parses `text` (named `origin` in errors) over both embedded defaults.
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
-        let user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
-        let (run, sim): (toml::Table, toml::Table) = user.into_iter().partition(|(k, _)| RUN_KEYS.contains(&k.as_str()));
-        let sim = Config::from_toml_str(&toml::to_string(&sim)?, origin)?;
-        let run: RunSections = parse_over_defaults(TRAIN_TOML, &toml::to_string(&run)?, origin)?;
-        let cfg = Self { sim, run };
-        cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
-        Ok(cfg)
-    }
-
-    pub fn validate(&self) -> Result<()> {
-        self.run.td3.validate()?;
-        self.run.hrl.validate()?;
-        let (t, s) = (&self.run.train, &self.run.schedule);
-        anyhow::ensure!(t.envs > 0, "field `train.envs` must be >= 1");
-        anyhow::ensure!(t.checkpoint_every > 0, "field `train.checkpoint_every` must be >= 1");
-        anyhow::ensure!(t.log_every > 0, "field `train.log_every` must be >= 1");
-        anyhow::ensure!(s.window > 0, "field `schedule.window` must be >= 1");
-        anyhow::ensure!(s.increment > 0.0, "field `schedule.increment` must be > 0");
-        anyhow::ensure!((0.0..=1.0).contains(&s.success_threshold), "field `schedule.success_threshold` must be in [0, 1]");
-        anyhow::ensure!(self.run.flat.shield_margin.is_none_or(|m| m >= 0.0), "field `flat.shield_margin` must be >= 0");
-        anyhow::ensure!(self.run.flat.lidar_range > 0.0, "field `flat.lidar_range` must be > 0");
-        Ok(())
-    }
-
-    /// Every field, as one TOML file that [`RunConfig::load`] reads back.
-    pub fn to_toml(&self) -> Result<String> {
-        let mut table = toml::Table::try_from(&self.sim)?;
-        table.extend(toml::Table::try_from(&self.run)?);
-        Ok(format!("# Resolved run config: every field, as this run used it.\n{}", toml::to_string(&table)?))
+impl std::fmt::Display for Trained {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}",
+            self.dir.display(),
+            self.steps,
+            self.episodes,
+            self.updates,
+            self.wall_s,
+            self.success_rate,
+            self.mean_return
+        )
     }
 }
 
-/// A run folder's config and the reader of its `file` (of format `format`); errors name
-/// the file.
-pub fn open_run(dir: &Path, file: &str, format: &str) -> Result<(RunConfig, Reader)> {
-    let cfg = RunConfig::load(&dir.join("config.toml")).with_context(|| format!("{} is not a run folder", dir.display()))?;
-    let path = dir.join(file);
-    let reader = std::fs::read(&path)
-        .context("cannot read the file")
-        .and_then(|raw| read_burnpack(raw, format))
-        .with_context(|| format!("cannot load {}", path.display()))?;
-    Ok((cfg, reader))
+/// Trains to `steps` (default: the config's) with a progress bar that shows each new metrics
+/// row (printed to stderr instead where there is no terminal).
+fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<u64>) -> Result<Trained> {
+    if let Some(steps) = steps {
+        // An end before the checkpoint would be written into config.toml while the run's
+        // checkpoint stands past it (a resume with --steps 3580000 of a run at 3.6 M did so).
+        anyhow::ensure!(steps >= trainer.steps(), "{}: --steps {steps} is before the run's checkpoint at {} env steps", dir.display(), trainer.steps());
+        trainer.set_steps(steps);
+    }
+    let total = trainer.cfg().run.train.steps;
+    let bar = crate::progress::bar(total, "env steps");
+    bar.set_position(trainer.steps());
+    let mut rows = trainer.rows().len();
+    train(&mut trainer, total, dir, |t| {
+        bar.set_position(t.steps());
+        let log = t.rows();
+        if log.len() > rows {
+            rows = log.len();
+            let r = log.last().expect("a new row");
+            let line = format!(
+                "step {}: {} episodes, success {:.3}, return {:.2}, collision {:.3}, {:.0} env steps/s, {:.0} updates/s, bound {}",
+                r.step,
+                r.episodes,
+                r.success_rate,
+                r.mean_return,
+                r.collision_rate,
+                r.env_steps_per_sec,
+                r.updates_per_sec,
+                r.max_geodesic.map_or("none".into(), |g| format!("{g:.1} m"))
+            );
+            // Without a terminal (nohup, CI) the bar is hidden: print each row instead.
+            if bar.is_hidden() { eprintln!("{line}") } else { bar.set_message(line) }
+        }
+    })?;
+    bar.finish_and_clear();
+    let last = trainer.rows().last().map(|r| (r.success_rate, r.mean_return));
+    Ok(Trained {
+        dir: dir.to_path_buf(),
+        steps: trainer.steps(),
+        episodes: trainer.episodes(),
+        updates: trainer.updates(),
+        wall_s: trainer.wall_s(),
+        success_rate: last.map_or(f64::NAN, |l| l.0),
+        mean_return: last.map_or(f64::NAN, |l| l.1),
+    })
 }
 
-/// What a trainer writes into its run folder (see the module docs).
+/// What a trainer writes into its run folder (see [`crate::run`]).
 pub struct RunFiles<'a> {
     pub cfg: &'a RunConfig,
     /// `(file name, weights)` of the run's frozen encoders.
@@ -241,25 +160,11 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
         .with_metadata("state", &f.state)
         .into_bytes()
         .context("cannot encode the checkpoint")?;
-    write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
+    write_atomic(&dir.join(CHECKPOINT_FILE), &packed)?;
     let policy = Writer::new(f.policy).with_metadata("format", f.policy_format).into_bytes().context("cannot encode the policy")?;
-    write_atomic(&dir.join("policy.bpk"), &policy)?;
+    write_atomic(&dir.join(POLICY_FILE), &policy)?;
     write_atomic(&dir.join("metrics.csv"), f.metrics_csv.as_bytes())?;
     crate::render::chart::save_stack(&f.curves, &dir.join("curves.png"))
-}
-
-/// The JSON `state` metadata entry of a checkpoint read from `path`.
-pub fn read_state<T: serde::de::DeserializeOwned>(reader: &Reader, path: &Path) -> Result<T> {
-    serde_json::from_str(reader.metadata().get("state").with_context(|| format!("{}: no `state` entry", path.display()))?)
-        .with_context(|| format!("{}: invalid `state` entry", path.display()))
-}
-
-/// The bytes of the run's encoder weights `file`, checked to load on `device`.
-pub fn read_encoder(dir: &Path, file: &str, device: &Device) -> Result<Vec<u8>> {
-    let path = dir.join(file);
-    let bytes = std::fs::read(&path).with_context(|| format!("cannot read the run's encoder {}", path.display()))?;
-    crate::vae::TrainedVae::from_bytes(&bytes, device, &path.display().to_string())?;
-    Ok(bytes)
 }
 
 /// What the training loop needs of a trainer.

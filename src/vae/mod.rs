@@ -9,6 +9,7 @@
 //! [`data`] collects grids from the simulator, [`train`] fits a VAE to them and measures
 //! reconstruction quality ([`Quality`]).
 
+pub mod command;
 pub mod data;
 pub mod train;
 
