@@ -162,7 +162,8 @@ impl BenchReport {
     pub fn table(&self) -> String {
         let pct = |s: f64| 100.0 * s / self.wall_s;
         let mut t = format!(
-            "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\n  raycast      {:.1}%\n  grids        {:.1}%\n  readback     {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
+            "{} | {} | {} envs x {} steps | {} beams, grids {}² + {}²\n  env steps/s  {:.0}\n  rays/s       {:.3e}\n  kinematics   {:.1}%\
+                \n  raycast      {:.1}%\n  grids        {:.1}%\n  readback     {:.1}%\n  reset        {:.1}%  ({} episodes ended)",
             self.backend,
             self.env,
             self.envs,

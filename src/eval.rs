@@ -288,7 +288,8 @@ impl Summary {
     /// A readable table.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "agent {:<8} env {:<6} trials {}\n  success    {:.3}\n  SPL        {:.3}\n  collision  {:.3}\n  timeout    {:.3}\n  path [m]   {:.2}\n  steps      {:.1}\n  by geodesic distance:",
+            "agent {:<8} env {:<6} trials {}\n  success    {:.3}\n  SPL        {:.3}\n  collision  {:.3}\n  timeout    {:.3}\n  path [m]   {:.2}\
+                \n  steps      {:.1}\n  by geodesic distance:",
             self.agent, self.env, self.trials, self.success, self.spl, self.collision, self.timeout, self.mean_path_length, self.mean_steps
         );
         for b in self.by_distance.iter().filter(|b| b.trials > 0) {

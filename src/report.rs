@@ -158,7 +158,8 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
     let mut s = String::from("# Table 1: ours beside the paper's\n\n");
     if let Some((n, seed)) = trials {
         s += &format!(
-            "Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `{command}`.\n\n",
+            "Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes \
+                beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `{command}`.\n\n",
             seed + n as u64 - 1
         );
     }
@@ -182,9 +183,12 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
         }
     }
     if cells.iter().any(|c| c.agent == "frontier" && c.summary.is_some()) {
-        s += "\nBeyond the paper, a yardstick that is not learned: the frontier explorer (`hrlnav eval --agent frontier`) maps everything its lidar has shown it this episode and recognises the target without error; its rows below show what exploring without the target's position costs in these worlds.\n";
+        s += "\nBeyond the paper, a yardstick that is not learned: the frontier explorer (`hrlnav eval --agent frontier`) maps everything its lidar \
+            has shown it this episode and recognises the target without error; its rows below show what exploring without the target's position costs \
+            in these worlds.\n";
     }
-    s += "\n## Details\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    s += "\n## Details\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | \
+        success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     let extra = |sum: &Summary, k: &str| sum.extra.get(k).map_or("".into(), |v| if v.is_finite() { format!("{v:.3}") } else { "n/a".into() });
     for c in cells {
         let run = c.run.as_ref().map_or("—".into(), |r| format!("`{}`", r.display()));
@@ -210,7 +214,8 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
     }
     let bands = cells.iter().filter_map(|c| c.summary.as_ref()).map(|o| &o.by_distance).next();
     if let Some(bands) = bands {
-        s += "\n## Success by geodesic start–target distance\n\nSuccess rate (trials) per band; one row per trial is in `trials/<agent>-<env>.csv` beside this file.\n\n| env | agent |";
+        s += "\n## Success by geodesic start–target distance\n\
+            \nSuccess rate (trials) per band; one row per trial is in `trials/<agent>-<env>.csv` beside this file.\n\n| env | agent |";
         for b in bands {
             s += &format!(" {} |", b.label());
         }

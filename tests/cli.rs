@@ -234,10 +234,7 @@ fn eval_refuses_what_does_not_fit_the_agent_and_names_a_bad_run_folder() {
         (vec!["eval", "--agent", "random", "--shield-margin", "0.03", "--trials", "1"], "--shield-margin is for trained agents".to_string()),
         (vec!["eval", "--agent", "frontier", "--run", flat.to_str().unwrap(), "--trials", "1"], "--run is for trained agents".to_string()),
         (vec!["eval", "--agent", "hrl", "--trials", "1"], "--agent hrl needs --run DIR".to_string()),
-        (
-            vec!["eval", "--agent", "flat", "--run", flat.to_str().unwrap(), "--shield-margin=-0.1", "--trials", "1"],
-            "--shield-margin must be >= 0".to_string(),
-        ),
+        (vec!["eval", "--agent", "flat", "--run", flat.to_str().unwrap(), "--shield-margin=-0.1", "--trials", "1"], "--shield-margin must be >= 0".to_string()),
         (vec!["eval", "--agent", "flat", "--run", "/nonexistent/run", "--trials", "1"], "/nonexistent/run is not a run folder".to_string()),
         (
             vec!["eval", "--agent", "hrl", "--run", flat.to_str().unwrap(), "--trials", "1"],

@@ -187,8 +187,9 @@ fn polyfit_at_zero(points: impl Iterator<Item = (f64, f64)>, order: usize) -> f6
         for r in 0..m {
             if r != col && a[col][col] != 0.0 {
                 let f = a[r][col] / a[col][col];
-                for c in col..=m {
-                    a[r][c] -= f * a[col][c];
+                let pivot_row = a[col].clone();
+                for (x, p) in a[r][col..].iter_mut().zip(&pivot_row[col..]) {
+                    *x -= f * p;
                 }
             }
         }

@@ -120,9 +120,9 @@ impl Pendulum {
     pub fn step(&mut self, actions: &[f32]) -> PendulumStep<'_> {
         let n = self.len();
         assert_eq!(actions.len(), n * ACT_DIM, "one torque per env");
-        for i in 0..n {
+        for (i, &action) in actions.iter().enumerate() {
             let (th, thdot) = (self.theta[i], self.theta_dot[i]);
-            let u = (actions[i] as f64).clamp(-MAX_TORQUE, MAX_TORQUE);
+            let u = (action as f64).clamp(-MAX_TORQUE, MAX_TORQUE);
             let cost = angle_normalize(th).powi(2) + 0.1 * thdot.powi(2) + 0.001 * u.powi(2);
             let new_thdot = (thdot + (3.0 * G / (2.0 * L) * th.sin() + 3.0 / (M * L * L) * u) * DT).clamp(-MAX_SPEED, MAX_SPEED);
             self.theta[i] = th + new_thdot * DT;

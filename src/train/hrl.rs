@@ -55,9 +55,10 @@ use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
-use crate::run::{RunFolder, load_p3};
+use crate::run::{RunFile, RunFolder, load_p3};
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
+use crate::sim::sensor::Observations;
 use crate::vae::GridKind;
 
 /// Value of the checkpoint's `format` metadata entry.
@@ -440,8 +441,7 @@ impl HrlTrainer {
         let infos: Vec<_> = out.info.to_vec();
         let collided = out.collided.to_vec();
         // Next observations: the final ones for ended episodes.
-        let next = out.next_obs().into_owned();
-        let (next_far, next_near, next_ranges, next_hits) = (&next.far, &next.near, &next.ranges, &next.hits);
+        let Observations { far: next_far, near: next_near, ranges: next_ranges, hits: next_hits, .. } = out.next_obs().into_owned();
         let (ff, nf, nb) = (out.obs.far_floats, out.obs.near_floats, out.obs.beams);
 
         // p3's "not reached" samples from random running envs' current observations.
@@ -702,8 +702,8 @@ impl HrlTrainer {
         let checkpoint = run.checkpoint(FORMAT)?;
         let far = run.encoder(GridKind::Far, device)?;
         let near = run.encoder(GridKind::Near, device)?;
-        let (reader, path) = (&checkpoint.reader, &checkpoint.path);
         let state: State = checkpoint.state()?;
+        let RunFile { reader, path } = checkpoint;
         let mut t = Self::start(run.cfg, [far, near], device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
         for layer in LAYERS {

@@ -295,7 +295,8 @@ pub struct MetricsRow {
 }
 
 impl MetricsRow {
-    pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,updates_per_sec,max_geodesic,wall_s,sim_s,encode_s,learn_s";
+    pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,\
+        updates_per_sec,max_geodesic,wall_s,sim_s,encode_s,learn_s";
 
     pub fn csv(&self) -> String {
         let f = |x: f64, digits: usize| if x.is_finite() { format!("{x:.digits$}") } else { String::new() };

@@ -122,7 +122,8 @@ impl VaeEvalReport {
     pub fn table(&self) -> String {
         let e = &self.eval;
         format!(
-            "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  target recall     {} ({} grids with a target)\n  target precision  {}\n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
+            "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  target recall     {} ({} grids with a target)\n  target precision  {}\
+                \n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
             self.grid,
             self.latent,
             e.samples,
