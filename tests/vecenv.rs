@@ -1,5 +1,6 @@
 //! VecEnv contract: `[N, …]` buffers, `r_env`, terminated vs truncated, and autoreset that
-//! keeps the final observation and info while the row already holds the new episode.
+//! keeps the final observation and info while the row already holds the new episode; the
+//! step's next observation is the final one where the episode ended, the row elsewhere.
 
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::{Action, VecEnv};
