@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
+use crate::agent::features::{flat_layout, hrl_layouts};
 use crate::eval::Summary;
 use crate::train::{AgentKind, RunSections};
 
@@ -38,36 +39,16 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     let mut parts = Vec::new();
     match run.agent {
         AgentKind::Hrl => {
-            if run.hrl.l2_lidar_sectors > 0 {
-                parts.push(format!(
-                    "L2 sees {} lidar sectors{}",
-                    run.hrl.l2_lidar_sectors,
-                    if run.hrl.l2_target_sectors { " and the target's returns per sector" } else { "" }
-                ));
-            }
-            if run.hrl.l3_lidar_sectors > 0 {
-                parts.push(format!("L3 sees {} lidar sectors", run.hrl.l3_lidar_sectors));
-            }
-            if run.hrl.l3_target_sectors > 0 {
-                parts.push(format!("L3 sees the target's returns in {} sectors", run.hrl.l3_target_sectors));
-            }
-            if run.hrl.l3_trail > 0 {
-                parts.push(format!("L3 sees where it issued its last {} goals", run.hrl.l3_trail));
-            }
-            if run.hrl.l3_visits > 0 {
-                parts.push(format!("L3 sees a {v} × {v} map of where it issued goals ({} m cells)", run.hrl.l3_visit_cell, v = run.hrl.l3_visits));
-            }
-            if run.hrl.l3_frontier {
-                parts.push("L3 sees the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen".into());
-            }
+            let [_, l2, l3] = hrl_layouts(&run.hrl, 0, 0);
+            parts.extend(l2.describe("L2 sees"));
+            parts.extend(l3.describe("L3 sees"));
             for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
                 if let Some(g) = layer.gamma {
                     parts.push(format!("{name} discounts by {g}"));
                 }
             }
         }
-        AgentKind::Flat if run.flat.lidar_sectors > 0 => parts.push(format!("sees {} lidar sectors", run.flat.lidar_sectors)),
-        _ => {}
+        AgentKind::Flat => parts.extend(flat_layout(0, run.flat.lidar_sectors, run.flat.lidar_range).describe("sees")),
     }
     if !run.train.collisions_end_episodes {
         parts.push("collisions did not end training episodes".into());

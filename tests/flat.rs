@@ -8,14 +8,17 @@ mod common;
 use std::path::Path;
 
 use common::{hrlnav, kill_and_resume, scratch};
-use hrlnav::agent::flat::{FlatObserver, OBS_EXTRA};
+use hrlnav::agent::flat::FlatObserver;
 use hrlnav::agent::lidar_sectors;
 use hrlnav::config::WorldKind;
 use hrlnav::sim::VecEnv;
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::train::{Curriculum, RunConfig};
 
-const TINY: &str = "[world]\nkind = \"rooms\"\n[flat]\nlidar_sectors = 4\n[td3]\nhidden = [32, 32]\nlearning_starts = 200\nbatch_size = 64\nbuffer_size = 5000\n[train]\nenvs = 4\nsteps = 6000\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "[world]\nkind = \"rooms\"\n\
+    [flat]\nlidar_sectors = 4\n\
+    [td3]\nhidden = [32, 32]\nlearning_starts = 200\nbatch_size = 64\nbuffer_size = 5000\n\
+    [train]\nenvs = 4\nsteps = 6000\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn run_configs_resolve_round_trip_and_name_bad_fields() {
@@ -113,7 +116,8 @@ fn the_observation_is_latent_velocities_then_lidar_sectors() {
     paper.observe(&latents, &obs, &mut a);
     sectors.observe(&latents, &obs, &mut b);
     let (da, db) = (paper.dim(2), sectors.dim(2));
-    assert_eq!((da, db, a.len(), b.len()), (2 + OBS_EXTRA, 2 + OBS_EXTRA + 8, 3 * da, 3 * db));
+    // Velocities: measured (v, ω), then the last command's.
+    assert_eq!((da, db, a.len(), b.len()), (2 + 4, 2 + 4 + 8, 3 * da, 3 * db));
     for i in 0..3 {
         // The paper's observation is a prefix: the sectors only add to it.
         assert_eq!(&b[i * db..i * db + da], &a[i * da..(i + 1) * da]);

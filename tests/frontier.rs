@@ -8,8 +8,9 @@ mod common;
 use std::f32::consts::FRAC_PI_2;
 
 use glam::Vec2;
+use hrlnav::agent::features::Frontier;
 use hrlnav::agent::frontier::{FrontierExplorer, FrontierMapper};
-use hrlnav::agent::hrl::EnvLayers;
+use hrlnav::agent::hrl::{EnvLayers, Motion};
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::eval::{Summary, run_trials};
 use hrlnav::sim::sensor::cpu::CpuSensor;
@@ -51,12 +52,12 @@ fn scan(cfg: &Config, world: &hrlnav::world::World, pose: Pose) -> (Vec<f32>, Ve
 fn l3s_frontier_cue_leads_to_a_seen_target_else_into_unseen_space_and_a_new_episode_forgets_the_map() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nl3_frontier = true\n", "t").unwrap();
     let mapper = FrontierMapper::for_sim(&cfg.sim).unwrap();
-    let mut map = mapper.new_map();
+    let (frontier, mut map) = (Frontier { scale: 1.0 }, mapper.new_map());
     // A 6 × 3 m room; the robot at (1, 1.5) faces +x, the pole 3.5 m ahead in plain sight.
     let start = Pose { position: Vec2::new(1.0, 1.5), theta: 0.0 };
     let open = common::box_world(6.0, 3.0, &[], start.position, Vec2::new(4.5, 1.5));
     let (r, h) = scan(&cfg.sim, &open, start);
-    let cue = EnvLayers::default().frontier_obs(&mapper, &mut map, &r, &h, 1.0);
+    let cue = frontier.cue(&mapper, &mut map, Motion::default(), &r, &h);
     assert!(cue[2] == 1.0 && (cue[0] - 1.0).abs() < 0.1 && cue[1].abs() < 0.1, "1 m straight towards the pole: {cue:?}");
     // The robot has turned 90° left on the spot: the pole, on the same map, is to its right,
     // though this scan's returns from it are withheld (only the map remembers it).
@@ -65,7 +66,7 @@ fn l3s_frontier_cue_leads_to_a_seen_target_else_into_unseen_space_and_a_new_epis
     let (r, mut h) = scan(&cfg.sim, &open, Pose { theta: FRAC_PI_2, ..start });
     assert!(h.contains(&(HitClass::Target as u32)));
     h.iter_mut().filter(|c| **c == HitClass::Target as u32).for_each(|c| *c = HitClass::None as u32);
-    let cue = turned.frontier_obs(&mapper, &mut map, &r, &h, 1.0);
+    let cue = frontier.cue(&mapper, &mut map, turned.episode_motion, &r, &h);
     assert!(cue[2] == 1.0 && cue[0].abs() < 0.1 && (cue[1] + 1.0).abs() < 0.1, "{cue:?}");
     // A new episode in a room whose pole hides behind a wall (x = 3, open above y = 2.6):
     // the map starts empty, so no target, and the cue leads 1 m towards unseen space.
@@ -73,7 +74,8 @@ fn l3s_frontier_cue_leads_to_a_seen_target_else_into_unseen_space_and_a_new_epis
     let hidden = common::box_world(6.0, 4.0, &[wall], Vec2::new(1.0, 1.0), Vec2::new(4.5, 1.0));
     let (r, h) = scan(&cfg.sim, &hidden, hidden.start);
     assert!(h.iter().all(|&c| c != HitClass::Target as u32), "the wall hides the pole");
-    let cue = EnvLayers::default().frontier_obs(&mapper, &mut map, &r, &h, 1.0);
+    map.reset();
+    let cue = frontier.cue(&mapper, &mut map, Motion::default(), &r, &h);
     let reach = Vec2::new(cue[0], cue[1]).length();
     assert!(cue[2] == 0.0 && (0.95..1.15).contains(&reach), "{cue:?}");
 }

@@ -7,6 +7,7 @@
 mod common;
 
 use glam::Vec2;
+use hrlnav::agent::features::EnvMemory;
 use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
 use hrlnav::agent::{lidar_sectors, target_sectors};
 use hrlnav::config::{Config, WorldKind};
@@ -91,13 +92,13 @@ fn a_shielded_hierarchy_stores_the_velocity_the_robot_was_given() {
     obs.hits[b..2 * b].fill(hrlnav::sim::sensor::HitClass::Wall as u32);
     let mut layers = vec![EnvLayers::default(); 4];
     let mut actions = vec![Action::default(); 4];
-    let issued = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    let issued = agent.act(&mut layers, &mut EnvMemory::many(4), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
     assert_eq!(actions[1].v, 0.0);
     // The same networks (same seed) without the filter drive env 1 forward.
     let mut free = cfg.clone();
     free.run.hrl.shield_margin = None;
     let mut unfiltered = vec![Action::default(); 4];
-    untrained_agent(&free).act(&mut vec![EnvLayers::default(); 4], &obs, &mut hrlnav::agent::hrl::Deterministic, &mut unfiltered);
+    untrained_agent(&free).act(&mut vec![EnvLayers::default(); 4], &mut EnvMemory::many(4), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut unfiltered);
     assert!(unfiltered[1].v > 0.0, "{unfiltered:?}");
     // L1's stored actions are, denormalised, exactly the commands the envs got.
     let robot = RobotParams::from_config(&cfg.sim);
@@ -194,7 +195,7 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     }
     let before = layers.clone();
     let mut actions = vec![Action::default(); 5];
-    let issued = agent.act(&mut layers, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    let issued = agent.act(&mut layers, &mut EnvMemory::many(5), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
     assert_eq!(issued.goal_rows, vec![0, 2]);
     assert_eq!(issued.sub_rows, vec![0, 2, 3]);
     assert!(layers.iter().all(|e| !e.need_goal && !e.need_sub));
@@ -241,6 +242,7 @@ struct GoalsInOneEnv {
     agent: HrlAgent,
     obs: hrlnav::sim::sensor::Observations,
     layers: Vec<EnvLayers>,
+    memory: Vec<EnvMemory>,
     actions: Vec<Action>,
 }
 
@@ -249,7 +251,7 @@ impl GoalsInOneEnv {
         let cfg = RunConfig::from_toml_str(&format!("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\n{hrl}"), "t").unwrap();
         let agent = untrained_agent(&cfg);
         let obs = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap().reset(3).unwrap().clone();
-        Self { cfg, agent, obs, layers: vec![EnvLayers::default()], actions: vec![Action::default()] }
+        Self { cfg, agent, obs, layers: vec![EnvLayers::default()], memory: EnvMemory::many(1), actions: vec![Action::default()] }
     }
 
     /// L3's observation `[1, obs_dim]` for the goal it issues after the robot followed
@@ -259,7 +261,7 @@ impl GoalsInOneEnv {
             self.layers[0].advance(odometry, false, &self.cfg.run.hrl);
             self.layers[0].need_goal = true;
         }
-        self.agent.act(&mut self.layers, &self.obs, &mut hrlnav::agent::hrl::Deterministic, &mut self.actions).l3_obs
+        self.agent.act(&mut self.layers, &mut self.memory, &self.obs, &mut hrlnav::agent::hrl::Deterministic, &mut self.actions).l3_obs
     }
 }
 
@@ -281,8 +283,9 @@ fn l3_sees_where_it_issued_its_last_goals_from_where_the_robot_now_stands() {
     let seen = env.l3_obs_after(Some([1.0, 0.0, 0.0]))[zf..d3].to_vec();
     let places: Vec<f32> = seen.chunks(2).map(|p| Vec2::new(p[0], p[1]).length() * 2.0).collect();
     assert!((places[0] - 1.0).abs() < 1e-5 && (places[1] - 2f32.sqrt()).abs() < 1e-5 && (places[2] - 2f32.sqrt()).abs() < 1e-5, "{places:?}");
-    // A new episode forgets the trail.
-    assert_eq!(EnvLayers::default().trail_obs(3, 2.0).collect::<Vec<_>>(), vec![0.0; 6]);
+    // A new episode forgets the trail, though the env's memory still holds the old one.
+    env.layers[0] = EnvLayers::default();
+    assert_eq!(env.l3_obs_after(None)[zf..d3], [0.0; 6]);
 }
 
 #[test]
@@ -304,7 +307,8 @@ fn l3_maps_where_it_issued_goals_this_episode_around_where_the_robot_now_stands(
     // 3 m further ahead every origin lies 3 m behind, off the map.
     assert_eq!(visits_after(Some([3.0, 0.0, 0.0])), [0.0; 9]);
     // A new episode forgets them.
-    assert_eq!(EnvLayers::default().visits_obs(3, 1.0), vec![0.0; 9]);
+    env.layers[0] = EnvLayers::default();
+    assert_eq!(env.l3_obs_after(None)[zf..], [0.0; 9]);
 }
 
 #[test]
@@ -377,7 +381,15 @@ fn evaluation_follows_the_hierarchy_through_episodes_with_markers_and_p3_figures
     assert!(stop <= summary.success, "p3 cannot stop more episodes in success than succeeded");
 }
 
-const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[td3]\nbatch_size = 32\n[hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\nl3_lidar_sectors = 4\nl3_target_sectors = 4\nshield_margin = 0.03\n[hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n[hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\ngamma = 0.98\n[hrl.p3]\nupdate_every = 1\n[train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
+const TINY: &str = "agent = \"hrl\"\n\
+    [world]\nkind = \"rooms\"\n\
+    [td3]\nbatch_size = 32\n\
+    [hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\nl3_lidar_sectors = 4\nl3_target_sectors = 4\nshield_margin = 0.03\n\
+    [hrl.l1]\nhidden = [16, 16]\nlearning_starts = 100\n\
+    [hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n\
+    [hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\ngamma = 0.98\n\
+    [hrl.p3]\nupdate_every = 1\n\
+    [train]\nenvs = 4\nsteps = 3200\ncheckpoint_every = 800\nlog_every = 400\n";
 
 #[test]
 fn hrl_configs_name_bad_fields() {
@@ -387,12 +399,12 @@ fn hrl_configs_name_bad_fields() {
         ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"),
         ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"),
         ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"),
-        ("agent = \"hrl\"\n[hrl]\nl3_target_range = 0.0\n", "hrl.l3_target_range"),
-        ("agent = \"hrl\"\n[hrl]\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"),
+        ("agent = \"hrl\"\n[hrl]\nl3_target_sectors = 4\nl3_target_range = 0.0\n", "hrl.l3_target_range"),
+        ("agent = \"hrl\"\n[hrl]\nl3_lidar_sectors = 4\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"),
         ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"),
         ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail"),
         ("agent = \"hrl\"\n[hrl]\nl3_visits = 4\n", "hrl.l3_visits"),
-        ("agent = \"hrl\"\n[hrl]\nl3_visit_cell = 0.0\n", "hrl.l3_visit_cell"),
+        ("agent = \"hrl\"\n[hrl]\nl3_visits = 3\nl3_visit_cell = 0.0\n", "hrl.l3_visit_cell"),
     ] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");

@@ -1,13 +1,13 @@
 //! The paper's flat agent (the baseline of Table 1): one TD3 actor over the far grid's frozen
 //! VAE latent, the current velocity and the last action, acting `(v, ω)` at 5 Hz.
 //!
-//! Observation of env `i`, `[z + OBS_EXTRA + K]` floats:
+//! Observation of env `i`, `[z + 4 + K]` floats ([`flat_layout`]):
 //! `[μ_far (z) | v_measured / v_max | ω_measured / ω_max | v_cmd / v_max | ω_cmd / ω_max | sectors (K)]`.
 //! The current velocity is measured by odometry (the pose change over the last step), the
 //! last action is the command the robot executed; they differ when the robot hits a wall or
 //! accelerations are limited. Both are zero after a reset, so the observation needs no
 //! state beyond the simulator's. Beyond the paper, `K = flat.lidar_sectors` (0 in the
-//! paper's design) lidar sectors ([`lidar_sectors`]) follow: the far latent draws walls too
+//! paper's design) lidar sectors ([`super::lidar_sectors`]) follow: the far latent draws walls too
 //! vaguely (occupied IoU 0.25) to steer a 0.2 m robot by.
 
 use crate::rl::ActionBounds;
@@ -17,11 +17,10 @@ use crate::sim::robot::RobotParams;
 use crate::sim::sensor::Observations;
 use crate::vae::GridEncoder;
 
+use super::Policy;
+use super::features::{ObsLayout, Row, flat_layout};
 use super::shield::Shield;
-use super::{Policy, lidar_sectors};
 
-/// Floats of the observation besides the latent.
-pub const OBS_EXTRA: usize = 4;
 /// `(v, ω)`.
 pub const ACT_DIM: usize = 2;
 
@@ -42,26 +41,32 @@ pub struct FlatObserver {
 }
 
 impl FlatObserver {
+    /// Its features over a `z`-float latent ([`flat_layout`]).
+    pub fn layout(&self, z: usize) -> ObsLayout {
+        flat_layout(z, self.lidar_sectors, self.lidar_range)
+    }
+
     /// Floats per observation over a `z`-float latent.
     pub fn dim(&self, z: usize) -> usize {
-        z + OBS_EXTRA + self.lidar_sectors
+        self.layout(z).dim()
     }
 
     /// Writes the observations of `obs`'s rows, given their far latents `[N, z]`, into `out`
     /// (`[N, dim(z)]`).
     pub fn observe(&self, latents: &[f32], obs: &Observations, out: &mut Vec<f32>) {
-        let (robot, z) = (&self.robot, latents.len() / obs.n.max(1));
+        let z = latents.len() / obs.n.max(1);
+        let layout = self.layout(z);
         out.clear();
         for i in 0..obs.n {
-            out.extend_from_slice(&latents[i * z..(i + 1) * z]);
-            let odo = &obs.odometry[3 * i..3 * i + 3];
-            out.push(odo[0] / robot.dt / robot.v_max);
-            out.push(odo[2] / robot.dt / robot.omega_max);
-            out.push(obs.velocity[2 * i] / robot.v_max);
-            out.push(obs.velocity[2 * i + 1] / robot.omega_max);
-            if self.lidar_sectors > 0 {
-                out.extend(lidar_sectors(&obs.ranges[i * obs.beams..(i + 1) * obs.beams], self.lidar_sectors, self.lidar_range));
-            }
+            let mut row = Row {
+                latent: &latents[i * z..(i + 1) * z],
+                ranges: &obs.ranges[i * obs.beams..(i + 1) * obs.beams],
+                odometry: &obs.odometry[3 * i..3 * i + 3],
+                velocity: &obs.velocity[2 * i..2 * i + 2],
+                robot: Some(&self.robot),
+                ..Row::default()
+            };
+            layout.write(&mut row, out);
         }
     }
 }

@@ -7,19 +7,25 @@
 //! re-expresses the (sub)goal in the *current* base frame: that is the progress `prog_i`
 //! the layer below sees, and `d_i` says whether it has been reached.
 //!
-//! Layers and their observations (normalised), actions in `[-1, 1]`:
+//! Layers and their observations (normalised; each input one [`Feature`], the list
+//! [`hrl_layouts`] builds from `[hrl]`'s fields), actions in `[-1, 1]`:
 //!
-//! | layer | acts when | observation | action |
-//! | --- | --- | --- | --- |
-//! | L3 | episode start, `d2`, L2's budget of subgoals used | far latent, lidar sectors, the target's sectors, the trail, the visits, the frontier cue `[z_far (+ L3) (+ K3) (+ 2T) (+ V²) (+ 3)]` | goal `(x, y) · goal_range` |
-//! | L2 | new goal, `d1`, L1's budget of steps used | near latent, lidar sectors (any return, then the target's), `prog2 / goal_range` `[z_near + K (+ K) + 2]` | subgoal `(x, y) · subgoal_range`, preferred `v` |
-//! | L1 | every step (5 Hz) | `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]` | `(v, ω)` |
+//! - L3 acts at the episode's start, on `d2` and when L2's budget of subgoals is used. It sees
+//!   the far latent, lidar sectors, the target's sectors, the trail, the visits and the
+//!   frontier cue `[z_far (+ L3) (+ K3) (+ 2T) (+ V²) (+ 3)]`, and issues the goal
+//!   `(x, y) · goal_range`.
+//! - L2 acts on a new goal, on `d1` and when L1's budget of steps is used. It sees the near
+//!   latent, lidar sectors (any return, then the target's) and `prog2 / goal_range`
+//!   `[z_near + K (+ K) + 2]`, and issues the subgoal `(x, y) · subgoal_range` with a
+//!   preferred `v`.
+//! - L1 acts every step (5 Hz). It sees `prog1`: `(x, y) / subgoal_range`, `v / v_max` `[3]`,
+//!   and commands `(v, ω)`.
 //!
 //! L2's lidar sectors (`K = l2_lidar_sectors`, 0 in the paper's design) are the nearest
 //! return per sector of the scan, cut to `l2_lidar_range`: the near latent alone draws walls
 //! too vaguely (occupied IoU 0.28) for subgoals 0.3 m away from a 0.2 m robot. With
 //! `l2_target_sectors`, K more follow: the nearest return from the target pole per sector
-//! ([`target_sectors`]), since the near latent draws the target as an arc along the walls
+//! ([`super::target_sectors`]), since the near latent draws the target as an arc along the walls
 //! (target precision 0.023) and L2 then misses targets it could drive straight to.
 //! `l3_target_sectors = K3` does the same for L3 over `l3_target_range` (the far grid's
 //! 10 m by default), after the far latent: that latent draws the target as a blob (target
@@ -56,8 +62,6 @@
 //! reached"; the simulator's own termination ends training episodes, and evaluation reports
 //! how well `p3` would have stopped them.
 
-use std::sync::Mutex;
-
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData, activation};
@@ -66,10 +70,11 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
+use super::features::{EnvMemory, Feature, ObsLayout, Row, hrl_layouts, prog1};
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
-use super::frontier::{Destination, FrontierMap, FrontierMapper};
+use super::frontier::FrontierMapper;
 use super::shield::Shield;
-use super::{Policy, default_lidar_range, lidar_sectors, target_sectors};
+use super::{Policy, default_lidar_range};
 use crate::rl::ActionBounds;
 use crate::rl::mlp::MlpStack;
 use crate::rl::td3::{Td3, Td3Config};
@@ -102,7 +107,7 @@ impl Motion {
 }
 
 /// A position issued in the base frame at issue time, seen from the current base frame.
-fn in_current_frame(issued: Vec2, motion: Motion) -> Vec2 {
+pub(crate) fn in_current_frame(issued: Vec2, motion: Motion) -> Vec2 {
     Vec2::from_angle(-motion.rotation).rotate(issued - motion.translation)
 }
 
@@ -157,24 +162,14 @@ pub enum Layer {
 }
 
 /// L1's observation `prog1`, floats.
-pub const L1_OBS: usize = 3;
+pub const L1_OBS: usize = Feature::Prog1.size();
 /// L2's action: subgoal `(x, y)` and preferred velocity.
 pub const L2_ACT: usize = 3;
 /// L3's action: goal `(x, y)`.
 pub const L3_ACT: usize = 2;
-/// L2's observation besides the near latent: `prog2 / goal_range`.
-pub const L2_EXTRA: usize = 2;
-/// The longest trail of goal origins L3 may see (`hrl.l3_trail`).
-pub const MAX_L3_TRAIL: usize = 16;
-/// Goal origins an env remembers per episode, for L3's trail (the newest `hrl.l3_trail`) and
-/// map of visits (`hrl.l3_visits`); the oldest are forgotten past this (an episode of 1000
-/// steps issues about 150 goals).
-pub const MAX_GOAL_ORIGINS: usize = 256;
-/// The widest map of visits L3 may see, cells per side (`hrl.l3_visits`).
-pub const MAX_L3_VISITS: usize = 15;
-/// L3's frontier cue (`hrl.l3_frontier`): the path's point `goal_range` along it, `(x, y)`
-/// over `goal_range` in the current base frame, and 1 when the path leads to the target.
-pub const FRONTIER_OBS: usize = 3;
+/// L2's observation after its sensing: `prog2 / goal_range`.
+pub const L2_EXTRA: usize = Feature::Prog2.size();
+pub use super::features::{MAX_GOAL_ORIGINS, MAX_L3_TRAIL, MAX_L3_VISITS};
 
 /// `[hrl]`: the hierarchy's settings; defaults in `configs/train.toml` (PAPER.md's).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -244,7 +239,7 @@ pub struct HrlSettings {
     pub l3_visit_cell: f32,
     /// Beyond the paper: L3 also sees, last, where the first `goal_range` of the shortest
     /// path to the nearest frontier of a map built from its own scans leads (or to the
-    /// target, once a beam has returned from it), [`FRONTIER_OBS`] floats; false (the paper's
+    /// target, once a beam has returned from it), [`Frontier::SIZE`](super::features::Frontier::SIZE) floats; false (the paper's
     /// design, and runs from before this field) for not.
     #[serde(default)]
     pub l3_frontier: bool,
@@ -341,16 +336,8 @@ impl HrlSettings {
         ensure(self.subgoals_per_goal > 0, "field `hrl.subgoals_per_goal` must be >= 1")?;
         ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
-        ensure(self.l2_lidar_range > 0.0, "field `hrl.l2_lidar_range` must be > 0")?;
-        ensure(!self.l2_target_sectors || self.l2_lidar_sectors > 0, "field `hrl.l2_target_sectors` needs `hrl.l2_lidar_sectors` >= 1")?;
-        ensure(self.l3_target_range > 0.0, "field `hrl.l3_target_range` must be > 0")?;
-        ensure(self.l3_lidar_range > 0.0, "field `hrl.l3_lidar_range` must be > 0")?;
-        ensure(self.l3_trail <= MAX_L3_TRAIL, &format!("field `hrl.l3_trail` must be at most {MAX_L3_TRAIL}"))?;
-        ensure(
-            self.l3_visits <= MAX_L3_VISITS && (self.l3_visits == 0 || self.l3_visits % 2 == 1),
-            &format!("field `hrl.l3_visits` must be 0 or odd and at most {MAX_L3_VISITS}"),
-        )?;
-        ensure(self.l3_visit_cell > 0.0, "field `hrl.l3_visit_cell` must be > 0")?;
+        // The observation features' own fields (a latent's size does not matter here).
+        hrl_layouts(self, 0, 0).iter().try_for_each(ObsLayout::validate)?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -396,15 +383,14 @@ impl HrlSettings {
         [a.x, a.y, v]
     }
 
-    /// L1's observation of `subgoal` after `motion`.
+    /// L1's observation of `subgoal` after `motion` ([`Feature::Prog1`]).
     pub fn l1_obs(&self, subgoal: Subgoal, motion: Motion, robot: &RobotParams) -> [f32; L1_OBS] {
-        let [x, y, v] = f1(subgoal, motion);
-        [x / self.subgoal_range, y / self.subgoal_range, v / robot.v_max]
+        prog1(f1(subgoal, motion), self.subgoal_range, robot.v_max)
     }
 
-    /// L2's observation besides the near latent: `prog2` normalised.
+    /// L2's observation after its sensing: `prog2` normalised ([`Feature::Prog2`]).
     pub fn l2_extra(&self, prog2: Vec2) -> [f32; L2_EXTRA] {
-        [prog2.x / self.goal_range, prog2.y / self.goal_range]
+        super::features::prog2(prog2, self.goal_range)
     }
 }
 
@@ -422,10 +408,8 @@ pub struct EnvLayers {
     pub prog2_at_subgoal: Vec2,
     /// Motion since the episode started, for pictures and L3's trail.
     pub episode_motion: Motion,
-    /// Where L3 issued its last [`MAX_GOAL_ORIGINS`] goals, newest first, in the base frame
-    /// at the episode's start (whose origin fills the places of goals not yet issued).
-    pub trail: [Vec2; MAX_GOAL_ORIGINS],
-    /// Goals L3 has issued this episode.
+    /// Goals L3 has issued this episode (0: the env's [`EnvMemory`] starts a new episode
+    /// when L3 next observes).
     pub goals_issued: u32,
     pub goal_testing: bool,
     pub sub_testing: bool,
@@ -445,7 +429,6 @@ impl Default for EnvLayers {
             steps_used: 0,
             prog2_at_subgoal: Vec2::ZERO,
             episode_motion: Motion::default(),
-            trail: [Vec2::ZERO; MAX_GOAL_ORIGINS],
             goals_issued: 0,
             goal_testing: false,
             sub_testing: false,
@@ -489,58 +472,6 @@ impl EnvLayers {
         self.need_sub = sub_end;
         self.need_goal = goal_end;
         Advance { prog1_before, prog1_after, prog2, d1, d2, sub_end, goal_end }
-    }
-
-    /// L3's trail: its first `len` places seen from the current base frame, over `scale` m,
-    /// `[x, y]` each.
-    pub fn trail_obs(&self, len: usize, scale: f32) -> impl Iterator<Item = f32> + '_ {
-        self.trail[..len].iter().flat_map(move |&p| {
-            let seen = in_current_frame(p, self.episode_motion) / scale;
-            [seen.x, seen.y]
-        })
-    }
-
-    /// L3's map of visits: how many of the goals issued this episode were issued in each of
-    /// `side` × `side` cells of `cell` m centred on the robot, in its current base frame
-    /// (row `a`, column `b` centred at `((a − side/2)·cell, (b − side/2)·cell)`, rows
-    /// outer), as `min(count, 2) / 2`: once passed, or passed again (a branch explored to its
-    /// end and left).
-    pub fn visits_obs(&self, side: usize, cell: f32) -> Vec<f32> {
-        let mut counts = vec![0u32; side * side];
-        let half = (side / 2) as f32;
-        let remembered = (self.goals_issued as usize).min(MAX_GOAL_ORIGINS);
-        for &p in &self.trail[..remembered] {
-            let seen = in_current_frame(p, self.episode_motion) / cell + Vec2::splat(half + 0.5);
-            if seen.min_element() >= 0.0 && seen.max_element() < side as f32 {
-                counts[seen.x as usize * side + seen.y as usize] += 1;
-            }
-        }
-        counts.iter().map(|&c| c.min(2) as f32 / 2.0).collect()
-    }
-
-    /// L3's frontier cue ([`FRONTIER_OBS`]): `map` (a new one when no goal has been issued
-    /// this episode) with this scan added, then the point `scale` m along its shortest path
-    /// to the target or the nearest frontier, over `scale` in the current base frame, and
-    /// whether it leads to the target; zeros when it knows no path.
-    pub fn frontier_obs(&self, mapper: &FrontierMapper, map: &mut FrontierMap, ranges: &[f32], hits: &[u32], scale: f32) -> [f32; FRONTIER_OBS] {
-        if self.goals_issued == 0 {
-            map.reset();
-        }
-        let m = self.episode_motion;
-        match mapper.aim(map, m.pose(), ranges, hits, scale) {
-            Some((point, to)) => {
-                let p = in_current_frame(point, m) / scale;
-                [p.x, p.y, (to == Destination::Target) as u8 as f32]
-            }
-            None => [0.0; FRONTIER_OBS],
-        }
-    }
-
-    /// L3 issues a goal here: the trail's newest place.
-    fn remember_goal_origin(&mut self) {
-        self.trail.rotate_right(1);
-        self.trail[0] = self.episode_motion.translation;
-        self.goals_issued += 1;
     }
 }
 
@@ -618,11 +549,11 @@ impl Explore for Deterministic {
 /// What [`HrlAgent::act`] issued in one low-level step, rows in env order.
 #[derive(Debug, Clone, Default)]
 pub struct Issued {
-    /// Envs that got a new goal, their L3 observations `[G, z_far + K3]` and actions `[G, 2]`.
+    /// Envs that got a new goal, their L3 observations `[G, observations[2].dim()]` and actions `[G, 2]`.
     pub goal_rows: Vec<usize>,
     pub l3_obs: Vec<f32>,
     pub l3_action: Vec<f32>,
-    /// Envs that got a new subgoal, their L2 observations `[S, z_near + K + 2]` and actions `[S, 3]`.
+    /// Envs that got a new subgoal, their L2 observations `[S, observations[1].dim()]` and actions `[S, 3]`.
     pub sub_rows: Vec<usize>,
     pub l2_obs: Vec<f32>,
     pub l2_action: Vec<f32>,
@@ -632,15 +563,14 @@ pub struct Issued {
 }
 
 /// Per row of `rows`: its grid of `grids [N, grid_floats]` through `encoder` (the rows
-/// encoded together), then what `rest` appends for that env `i`. The layers' observations
-/// are built this way.
-fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: &[usize], mut rest: impl FnMut(usize, &mut Vec<f32>)) -> Vec<f32> {
+/// encoded together), then what `write` appends for env `i` given its latent. The layers'
+/// observations are built this way.
+fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: &[usize], mut write: impl FnMut(usize, &[f32], &mut Vec<f32>)) -> Vec<f32> {
     let z = encoder.latent();
     let latents = if rows.is_empty() { Vec::new() } else { encoder.encode(&gather(grids, grid_floats, rows)) };
     let mut out = Vec::with_capacity(latents.len());
     for (k, &i) in rows.iter().enumerate() {
-        out.extend_from_slice(&latents[k * z..(k + 1) * z]);
-        rest(i, &mut out);
+        write(i, &latents[k * z..(k + 1) * z], &mut out);
     }
     out
 }
@@ -648,6 +578,8 @@ fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: 
 /// The three TD3 learners, the two frozen encoders and `p3`.
 pub struct HrlAgent {
     pub settings: HrlSettings,
+    /// The layers' observations `[L1, L2, L3]` ([`hrl_layouts`]): the learners' input widths.
+    pub observations: [ObsLayout; 3],
     pub far: GridEncoder,
     pub near: GridEncoder,
     pub l1: Td3,
@@ -657,10 +589,9 @@ pub struct HrlAgent {
     pub robot: RobotParams,
     /// L1's safety filter, when `settings.shield_margin` asks for one ([`Self::with_shield`]).
     pub shield: Option<Shield>,
-    /// L3's frontier cue, when `settings.l3_frontier` asks for one ([`Self::with_frontier`]):
-    /// the mapper and one map per env. The maps sit behind a lock because L3's observations
-    /// are read through `&self` and each adds its scan to its env's map.
-    frontier: Option<(FrontierMapper, Mutex<Vec<FrontierMap>>)>,
+    /// The mapper of L3's frontier cue, when `settings.l3_frontier` asks for one
+    /// ([`Self::with_frontier`]); each env's map is in its [`EnvMemory`].
+    frontier: Option<FrontierMapper>,
     bounds: ActionBounds,
 }
 
@@ -672,30 +603,15 @@ pub fn gather(data: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
 impl HrlAgent {
     /// Fresh learners on `device`, seeded from `seed` (one stream per layer).
     pub fn new(settings: HrlSettings, td3: &Td3Config, far: GridEncoder, near: GridEncoder, robot: RobotParams, device: &Device, seed: u64) -> Self {
-        let (zf, zn) = (far.latent(), near.latent());
+        let observations = hrl_layouts(&settings, far.latent(), near.latent());
         let layer_seed = |k: u64| seed.wrapping_add(k << 32);
         Self {
-            l1: Td3::new(settings.l1.td3(td3), L1_OBS, L1_ACT, device, layer_seed(1)),
-            l2: Td3::new(
-                settings.l2.td3(td3),
-                zn + settings.l2_lidar_sectors * (1 + settings.l2_target_sectors as usize) + L2_EXTRA,
-                L2_ACT,
-                device,
-                layer_seed(2),
-            ),
-            l3: Td3::new(
-                settings.l3.td3(td3),
-                zf + settings.l3_lidar_sectors
-                    + settings.l3_target_sectors
-                    + 2 * settings.l3_trail
-                    + settings.l3_visits.pow(2)
-                    + FRONTIER_OBS * settings.l3_frontier as usize,
-                L3_ACT,
-                device,
-                layer_seed(3),
-            ),
-            p3: P3::new(settings.p3.clone(), zf, device, layer_seed(4)),
+            l1: Td3::new(settings.l1.td3(td3), observations[0].dim(), L1_ACT, device, layer_seed(1)),
+            l2: Td3::new(settings.l2.td3(td3), observations[1].dim(), L2_ACT, device, layer_seed(2)),
+            l3: Td3::new(settings.l3.td3(td3), observations[2].dim(), L3_ACT, device, layer_seed(3)),
+            p3: P3::new(settings.p3.clone(), far.latent(), device, layer_seed(4)),
             bounds: action_bounds(&robot),
+            observations,
             settings,
             far,
             near,
@@ -707,7 +623,7 @@ impl HrlAgent {
 
     /// This agent with the mapper that L3's frontier cue needs (`settings.l3_frontier`).
     pub fn with_frontier(mut self, mapper: Option<FrontierMapper>) -> Self {
-        self.frontier = mapper.map(|m| (m, Mutex::new(Vec::new())));
+        self.frontier = mapper;
         self
     }
 
@@ -717,73 +633,81 @@ impl HrlAgent {
         self
     }
 
-    /// Floats of L2's sensing: the near latent, then the lidar sectors (L2's observation
-    /// without `prog2`, as `new` shapes it).
+    /// Its layers' observations against a lidar of `beams` beams (a sector needs a beam).
+    pub fn validate_sensor(&self, beams: usize) -> anyhow::Result<()> {
+        self.observations.iter().try_for_each(|o| o.validate_sensor(beams))
+    }
+
+    /// Floats of L2's sensing: its observation without `prog2`.
     pub fn l2_sensing_dim(&self) -> usize {
-        self.l2.obs_dim() - L2_EXTRA
+        self.observations[1].sensing_dim()
     }
 
     /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `near [N, near_floats]` grids and
     /// `ranges`, `hits [N, beams]` scans.
     pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
-        let s = &self.settings;
-        latents_then(&self.near, near, near_floats, rows, |i, out| {
+        latents_then(&self.near, near, near_floats, rows, |i, latent, out| {
             let scan = i * beams..(i + 1) * beams;
-            out.extend(lidar_sectors(&ranges[scan.clone()], s.l2_lidar_sectors, s.l2_lidar_range));
-            if s.l2_target_sectors {
-                out.extend(target_sectors(&ranges[scan.clone()], &hits[scan], s.l2_lidar_sectors, s.l2_lidar_range));
-            }
+            self.observations[1].write(&mut Row { latent, ranges: &ranges[scan.clone()], hits: &hits[scan], ..Row::default() }, out);
         })
     }
 
-    /// L3's observation `[R, z_far + l3_lidar_sectors + l3_target_sectors + 2·l3_trail +
-    /// l3_visits² (+ FRONTIER_OBS)]` of rows `rows` of `far [N, far_floats]` grids, `ranges`,
-    /// `hits [N, beams]` scans and `layers [N]`' goal origins; its first `z_far` floats are
-    /// the far latent, which `p3` sees. With `l3_frontier`, each row's scan first joins its
-    /// env's map, which a new episode (no goal issued yet) starts empty.
-    pub fn l3_obs(&self, far: &[f32], far_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, layers: &[EnvLayers], rows: &[usize]) -> Vec<f32> {
-        let s = &self.settings;
-        let mut maps = self.frontier.as_ref().filter(|_| s.l3_frontier).map(|(mapper, maps)| (mapper, maps.lock().expect("no L3 observation panicked")));
-        if let Some((mapper, maps)) = maps.as_mut() {
-            maps.resize_with(layers.len(), || mapper.new_map());
-        }
-        assert!(!s.l3_frontier || maps.is_some(), "hrl.l3_frontier needs HrlAgent::with_frontier");
-        latents_then(&self.far, far, far_floats, rows, |i, out| {
+    /// L3's observation `[R, observations[2].dim()]` of rows `rows` of `far [N, far_floats]`
+    /// grids, `ranges`, `hits [N, beams]` scans, `layers [N]` and `memory [N]`; its first
+    /// `z_far` floats are the far latent, which `p3` sees. A row whose episode has issued no
+    /// goal yet starts its memory afresh; with `l3_frontier`, each row's scan joins its map.
+    #[allow(clippy::too_many_arguments)]
+    pub fn l3_obs(
+        &self,
+        far: &[f32],
+        far_floats: usize,
+        ranges: &[f32],
+        hits: &[u32],
+        beams: usize,
+        layers: &[EnvLayers],
+        memory: &mut [EnvMemory],
+        rows: &[usize],
+    ) -> Vec<f32> {
+        let o = &self.observations[2];
+        latents_then(&self.far, far, far_floats, rows, |i, latent, out| {
+            if layers[i].goals_issued == 0 {
+                o.reset(&mut memory[i]);
+            }
             let scan = i * beams..(i + 1) * beams;
-            out.extend(lidar_sectors(&ranges[scan.clone()], s.l3_lidar_sectors, s.l3_lidar_range));
-            out.extend(target_sectors(&ranges[scan.clone()], &hits[scan.clone()], s.l3_target_sectors, s.l3_target_range));
-            out.extend(layers[i].trail_obs(s.l3_trail, s.goal_range));
-            if s.l3_visits > 0 {
-                out.extend(layers[i].visits_obs(s.l3_visits, s.l3_visit_cell));
-            }
-            if let Some((mapper, maps)) = maps.as_mut() {
-                out.extend(layers[i].frontier_obs(mapper, &mut maps[i], &ranges[scan.clone()], &hits[scan], s.goal_range));
-            }
+            let mut row = Row {
+                latent,
+                ranges: &ranges[scan.clone()],
+                hits: &hits[scan],
+                episode_motion: layers[i].episode_motion,
+                memory: Some(&mut memory[i]),
+                mapper: self.frontier.as_ref(),
+                ..Row::default()
+            };
+            o.write(&mut row, out);
         })
     }
 
     /// Issues goals and subgoals where `layers` need them (one forward pass per layer over
     /// only those rows; the encoders see only those rows' grids), then L1's actions for
-    /// every env into `actions`.
-    pub fn act(&self, layers: &mut [EnvLayers], obs: &Observations, explore: &mut dyn Explore, actions: &mut [Action]) -> Issued {
+    /// every env into `actions`. `memory [N]` is what L3's features keep over an episode.
+    pub fn act(&self, layers: &mut [EnvLayers], memory: &mut [EnvMemory], obs: &Observations, explore: &mut dyn Explore, actions: &mut [Action]) -> Issued {
         let s = &self.settings;
         let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
         if !out.goal_rows.is_empty() {
-            out.l3_obs = self.l3_obs(&obs.far, obs.far_floats, &obs.ranges, &obs.hits, obs.beams, layers, &out.goal_rows);
+            out.l3_obs = self.l3_obs(&obs.far, obs.far_floats, &obs.ranges, &obs.hits, obs.beams, layers, memory, &out.goal_rows);
             out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
             self.l3.act(&out.l3_obs, &mut out.l3_action);
             for (k, &i) in out.goal_rows.iter().enumerate() {
                 let a = &mut out.l3_action[k * L3_ACT..(k + 1) * L3_ACT];
                 explore.perturb(Layer::L3, a);
                 let e = &mut layers[i];
-                e.remember_goal_origin();
+                self.observations[2].update(&mut memory[i], e.episode_motion);
                 // A new goal: fresh budgets, and L2 acts next.
                 *e = EnvLayers {
                     goal: s.goal(a),
                     goal_testing: explore.test(Layer::L3),
                     episode_motion: e.episode_motion,
-                    trail: e.trail,
-                    goals_issued: e.goals_issued,
+                    goals_issued: e.goals_issued + 1,
                     need_goal: false,
                     ..EnvLayers::default()
                 };
@@ -879,6 +803,7 @@ impl DetectorCounts {
 pub struct HrlPolicy {
     pub agent: HrlAgent,
     layers: Vec<EnvLayers>,
+    memory: Vec<EnvMemory>,
     markers: Vec<Vec<Marker>>,
     last_markers: Vec<Vec<Marker>>,
     /// `p3` fired before the episode's end.
@@ -892,6 +817,7 @@ impl HrlPolicy {
         Self {
             agent,
             layers: Vec::new(),
+            memory: Vec::new(),
             markers: Vec::new(),
             last_markers: Vec::new(),
             fired_early: Vec::new(),
@@ -903,6 +829,7 @@ impl HrlPolicy {
     fn ensure_envs(&mut self, n: usize) {
         if self.layers.len() != n {
             self.layers = vec![EnvLayers::default(); n];
+            self.memory = EnvMemory::many(n);
             self.markers = vec![Vec::new(); n];
             self.last_markers = vec![Vec::new(); n];
             self.fired_early = vec![false; n];
@@ -923,7 +850,7 @@ impl Policy for HrlPolicy {
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
         self.ensure_envs(obs.n);
-        let issued = self.agent.act(&mut self.layers, obs, &mut Deterministic, actions);
+        let issued = self.agent.act(&mut self.layers, &mut self.memory, obs, &mut Deterministic, actions);
         for &i in &issued.goal_rows {
             let e = &self.layers[i];
             self.markers[i].push(Marker { goal: true, position: in_start_frame(e.goal, e.episode_motion) });

@@ -1,5 +1,6 @@
 //! Policies that drive a [`VecEnv`](crate::sim::VecEnv).
 
+pub mod features;
 pub mod flat;
 pub mod frontier;
 pub mod hrl;

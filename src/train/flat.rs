@@ -288,8 +288,9 @@ pub fn load_policy(dir: &Path, device: &Device) -> Result<(RunConfig, FlatPolicy
 /// The observer `cfg`'s `[flat]` section asks for.
 fn observer(cfg: &RunConfig) -> Result<FlatObserver> {
     let (f, beams) = (&cfg.run.flat, crate::sim::sensor::LidarSpec::from_config(&cfg.sim.lidar)?.beams as usize);
-    anyhow::ensure!(f.lidar_sectors <= beams, "field `flat.lidar_sectors` ({}) must not exceed the lidar's {beams} beams", f.lidar_sectors);
-    Ok(FlatObserver { robot: crate::sim::robot::RobotParams::from_config(&cfg.sim), lidar_sectors: f.lidar_sectors, lidar_range: f.lidar_range })
+    let observer = FlatObserver { robot: crate::sim::robot::RobotParams::from_config(&cfg.sim), lidar_sectors: f.lidar_sectors, lidar_range: f.lidar_range };
+    observer.layout(0).validate_sensor(beams)?;
+    Ok(observer)
 }
 
 impl RunTrainer for FlatTrainer {

@@ -48,6 +48,7 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, open_run, read_encoder, read_state, write_run_files};
+use crate::agent::features::EnvMemory;
 use crate::agent::frontier::FrontierMapper;
 use crate::agent::hrl::{
     EnvLayers, Explore, HrlAgent, HrlPolicy, HrlSettings, L1_OBS, L2_ACT, L3_ACT, Layer, LayerSettings, Motion, Subgoal, f2, gather, last_odometry, r_act,
@@ -291,6 +292,8 @@ pub struct HrlTrainer {
     /// Whether each layer still collects hindsight transitions.
     hindsight: [bool; 3],
     layers: Vec<EnvLayers>,
+    /// What L3's observation features keep over each env's episode.
+    memory: Vec<EnvMemory>,
     pending2: Vec<Pending>,
     pending3: Vec<Pending>,
     history1: Vec<Vec<L1Step>>,
@@ -354,12 +357,7 @@ impl HrlTrainer {
         let agent = build_agent(&cfg, &encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
         let env = cfg.training_env()?;
         let h = &cfg.run.hrl;
-        let beams = env.obs().beams;
-        for (field, sectors) in
-            [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)]
-        {
-            anyhow::ensure!(sectors <= beams, "field `{field}` ({sectors}) must not exceed the lidar's {beams} beams");
-        }
+        agent.validate_sensor(env.obs().beams)?;
         let zf = agent.far.latent();
         // Each layer's transitions are shaped as its learner (`HrlAgent::new` says how).
         let replay =
@@ -372,6 +370,7 @@ impl HrlTrainer {
             running: [None; 3],
             hindsight: [true; 3],
             layers: vec![EnvLayers::default(); n],
+            memory: EnvMemory::many(n),
             pending2: vec![Pending::default(); n],
             pending3: vec![Pending::default(); n],
             history1: vec![Vec::new(); n],
@@ -433,7 +432,7 @@ impl HrlTrainer {
         let mut actions = vec![Default::default(); n];
         let issued = {
             let mut explorer = Explorer { rng: &mut self.rng, settings: &s, warm_up };
-            self.agent.act(&mut self.layers, self.env.obs(), &mut explorer, &mut actions)
+            self.agent.act(&mut self.layers, &mut self.memory, self.env.obs(), &mut explorer, &mut actions)
         };
         let (d3, zf) = (self.replay[2].obs_dim(), self.agent.far.latent());
         for (k, &i) in issued.goal_rows.iter().enumerate() {
@@ -513,7 +512,7 @@ impl HrlTrainer {
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
         let sensing = self.agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
-        let l3_next = self.agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, &self.layers, &goal_rows);
+        let l3_next = self.agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, &self.layers, &mut self.memory, &goal_rows);
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
         let zs = self.agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {

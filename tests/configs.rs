@@ -1,0 +1,130 @@
+//! Every committed run config still loads: each `results/**/config.toml` of a trained agent
+//! (walked recursively) and each agent config in `configs/` parses, validates against its
+//! lidar, and the observation its features describe ([`hrl_layouts`], [`flat_layout`]) is as
+//! wide as the input of the networks stored beside it in `policy.bpk`. The config keeps one
+//! field per knob (`hrl.l3_trail`, …), so an old run's fields are the only spelling there is.
+
+use std::path::{Path, PathBuf};
+
+use burn::store::burn_pack::{Bytes, Reader};
+use hrlnav::agent::features::{flat_layout, hrl_layouts};
+use hrlnav::sim::sensor::LidarSpec;
+use hrlnav::train::{AgentKind, RunConfig};
+use hrlnav::vae::TrainedVae;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// Every `config.toml` under `dir`, recursively, sorted.
+fn config_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).collect();
+    entries.sort();
+    for path in entries {
+        if path.is_dir() {
+            config_files(&path, out);
+        } else if path.file_name().is_some_and(|n| n == "config.toml") {
+            out.push(path);
+        }
+    }
+}
+
+/// The input width of the actor in entry `{prefix}nets` of a policy file: its first layer's
+/// fan-in (weights `[k, fan_in, fan_out]`).
+fn actor_input(policy: &Reader, prefix: &str) -> usize {
+    let nets = Reader::from_bytes(Bytes::from_bytes_vec(policy.tensor_data(&format!("{prefix}nets")).unwrap())).unwrap();
+    let tensors = nets.into_tensors().unwrap();
+    let first = tensors.iter().find(|t| t.name.starts_with("actor.") && t.name.ends_with("layers.0.weight")).unwrap_or_else(|| {
+        panic!("no first actor layer among {:?}", tensors.iter().map(|t| &t.name).collect::<Vec<_>>());
+    });
+    first.shape[1]
+}
+
+fn latent(dir: &Path, file: &str) -> usize {
+    let device = burn::tensor::Device::flex();
+    TrainedVae::from_bytes(&std::fs::read(dir.join(file)).unwrap(), &device, file).unwrap().config.latent
+}
+
+fn beams(cfg: &RunConfig) -> usize {
+    LidarSpec::from_config(&cfg.sim.lidar).unwrap().beams as usize
+}
+
+#[test]
+fn every_committed_run_config_loads_and_its_features_fit_its_policy() {
+    let mut files = Vec::new();
+    config_files(&root().join("results"), &mut files);
+    let mut checked = 0;
+    for path in files {
+        let dir = path.parent().unwrap();
+        // VAE runs keep their own config (no `agent`).
+        if !std::fs::read_to_string(&path).unwrap().contains("agent = ") {
+            continue;
+        }
+        let cfg = RunConfig::load(&path).unwrap_or_err(&path);
+        // What a run saves of it reads back as the same agent.
+        let again = RunConfig::from_toml_str(&cfg.to_toml().unwrap(), "saved").unwrap();
+        assert_eq!(hrl_layouts(&again.run.hrl, 1, 1), hrl_layouts(&cfg.run.hrl, 1, 1), "{}", path.display());
+        assert_eq!((again.run.flat, again.run.agent), (cfg.run.flat.clone(), cfg.run.agent), "{}", path.display());
+        let policy = Reader::from_bytes(Bytes::from_bytes_vec(std::fs::read(dir.join("policy.bpk")).unwrap())).unwrap();
+        match cfg.run.agent {
+            AgentKind::Hrl => {
+                let layouts = hrl_layouts(&cfg.run.hrl, latent(dir, "encoder.bpk"), latent(dir, "encoder-near.bpk"));
+                for (layout, prefix) in layouts.iter().zip(["l1.", "l2.", "l3."]) {
+                    layout.validate().unwrap();
+                    layout.validate_sensor(beams(&cfg)).unwrap();
+                    assert_eq!(layout.dim(), actor_input(&policy, prefix), "{} {prefix}", path.display());
+                }
+            }
+            AgentKind::Flat => {
+                let layout = flat_layout(latent(dir, "encoder.bpk"), cfg.run.flat.lidar_sectors, cfg.run.flat.lidar_range);
+                layout.validate_sensor(beams(&cfg)).unwrap();
+                assert_eq!(layout.dim(), actor_input(&policy, ""), "{}", path.display());
+            }
+        }
+        checked += 1;
+    }
+    // results/ holds the flat agent's and the hierarchy's headline runs and their ablations.
+    assert!(checked >= 20, "only {checked} run configs found");
+}
+
+trait UnwrapOrErr<T> {
+    fn unwrap_or_err(self, path: &Path) -> T;
+}
+
+impl<T> UnwrapOrErr<T> for anyhow::Result<T> {
+    fn unwrap_or_err(self, path: &Path) -> T {
+        self.unwrap_or_else(|e| panic!("{}: {e:#}", path.display()))
+    }
+}
+
+#[test]
+fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
+    let configs = root().join("configs");
+    // (file, [L1, L2, L3] floats beside the latents) for the hierarchy, the flat agent's.
+    let hrl = [("rooms-hrl.toml", [3, 2 * 16 + 2, 16]), ("mazes-hrl.toml", [3, 16 + 2, 2 * 8 + 3])];
+    for (file, dims) in hrl {
+        let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
+        assert_eq!(cfg.run.agent, AgentKind::Hrl, "{file}");
+        let layouts = hrl_layouts(&cfg.run.hrl, 0, 0);
+        layouts.iter().try_for_each(|l| l.validate_sensor(beams(&cfg))).unwrap();
+        assert_eq!(layouts.each_ref().map(|l| l.dim()), dims, "{file}");
+    }
+    let flat = [("rooms-flat.toml", 4), ("mazes-flat.toml", 4), ("rooms-flat-lidar.toml", 4 + 16), ("mazes-flat-lidar.toml", 4 + 16)];
+    for (file, dim) in flat {
+        let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
+        assert_eq!(cfg.run.agent, AgentKind::Flat, "{file}");
+        let layout = flat_layout(0, cfg.run.flat.lidar_sectors, cfg.run.flat.lidar_range);
+        layout.validate_sensor(beams(&cfg)).unwrap();
+        assert_eq!(layout.dim(), dim, "{file}");
+    }
+    // Every agent config in configs/ is one of those.
+    let mut agents: Vec<String> = std::fs::read_dir(&configs)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains("-hrl") || n.contains("-flat"))
+        .collect();
+    agents.sort();
+    let mut known: Vec<String> = hrl.iter().map(|h| h.0).chain(flat.iter().map(|f| f.0)).map(String::from).collect();
+    known.sort();
+    assert_eq!(agents, known);
+}
