@@ -271,11 +271,6 @@ impl ObsLayout {
         self.features.iter().try_for_each(|f| f.validate_sensor(beams))
     }
 
-    /// Whether it holds a feature `which` accepts.
-    pub fn has(&self, which: impl Fn(&Feature) -> bool) -> bool {
-        self.features.iter().any(which)
-    }
-
     /// Its words for the report, each beyond the paper's design, after `subject`.
     pub fn describe(&self, subject: &str) -> Vec<String> {
         let mut parts: Vec<String> = Vec::new();
@@ -288,7 +283,8 @@ impl ObsLayout {
         parts
     }
 
-    /// A new episode in `memory`'s env: no goal origins, an empty map.
+    /// A new episode in `memory`'s env: no goal origins (the trail's and the visits' alike),
+    /// an empty map.
     pub fn reset(&self, memory: &mut EnvMemory) {
         memory.origins.fill(Vec2::ZERO);
         memory.issued = 0;
