@@ -158,8 +158,9 @@ impl FlatSettings {
     /// The observer these settings ask for, over `sim`'s robot and lidar.
     pub fn observer(&self, sim: &Config) -> Result<FlatObserver> {
         let beams = LidarSpec::from_config(&sim.lidar)?.beams as usize;
-        anyhow::ensure!(self.lidar_sectors <= beams, "field `flat.lidar_sectors` ({}) must not exceed the lidar's {beams} beams", self.lidar_sectors);
-        Ok(FlatObserver { robot: RobotParams::from_config(sim), lidar_sectors: self.lidar_sectors, lidar_range: self.lidar_range })
+        let observer = FlatObserver { robot: RobotParams::from_config(sim), lidar_sectors: self.lidar_sectors, lidar_range: self.lidar_range };
+        observer.layout(0).validate_sensor(beams)?;
+        Ok(observer)
     }
 }
 

@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use super::hac::{self, GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, span_transitions};
 use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, write_run_files};
+use crate::agent::features::EnvMemory;
 use crate::agent::hrl::{
     DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, last_odometry, r_act, r_prog,
 };
@@ -336,6 +337,8 @@ pub struct HrlTrainer {
     learners: [Learner; 3],
     layers: Vec<EnvLayers>,
     spans: Vec<Spans>,
+    /// What L3's observation features keep over each env's episode.
+    memory: Vec<EnvMemory>,
     p3: P3Samples,
     /// Exploration, tests and `p3`'s batches.
     rng: Pcg64Mcg,
@@ -392,12 +395,7 @@ impl HrlTrainer {
         let agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
         let env = cfg.training_env()?;
         let h = &cfg.run.hrl;
-        let beams = env.obs().beams;
-        for (field, sectors) in
-            [("hrl.l2_lidar_sectors", h.l2_lidar_sectors), ("hrl.l3_lidar_sectors", h.l3_lidar_sectors), ("hrl.l3_target_sectors", h.l3_target_sectors)]
-        {
-            anyhow::ensure!(sectors <= beams, "field `{field}` ({sectors}) must not exceed the lidar's {beams} beams");
-        }
+        agent.validate_sensor(env.obs().beams)?;
         let zf = agent.far.latent();
         let learners = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| Learner::new(l, td3));
         let n = t.envs;
@@ -406,6 +404,7 @@ impl HrlTrainer {
             learners,
             layers: vec![EnvLayers::default(); n],
             spans: vec![Spans::default(); n],
+            memory: EnvMemory::many(n),
             p3: P3Samples {
                 rings: [LatentRing::new(h.p3.buffer_size, zf), LatentRing::new(h.p3.buffer_size, zf)],
                 loss_sum: 0.0,
@@ -441,7 +440,7 @@ impl HrlTrainer {
 
     /// One low-level vec step, its transitions and the updates they bought.
     fn vec_step(&mut self) -> Result<()> {
-        let Self { cfg, env, agent, learners, layers, spans, p3, rng, window, steps, episodes, curriculum, .. } = self;
+        let Self { cfg, env, agent, learners, layers, spans, memory, p3, rng, window, steps, episodes, curriculum, .. } = self;
         let s = &cfg.run.hrl;
         let robot = &agent.robot;
         let n = env.len();
@@ -453,7 +452,7 @@ impl HrlTrainer {
         let t_encode = Instant::now();
         let mut actions = vec![Default::default(); n];
         let warm_up = learners.each_ref().map(Learner::warming_up);
-        let issued = agent.act(layers, env.obs(), &mut Explorer { rng, settings: s, warm_up }, &mut actions);
+        let issued = agent.act(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up }, &mut actions);
         for (k, &i) in issued.goal_rows.iter().enumerate() {
             let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
             spans[i].goal = Pending { obs: obs.to_vec(), action: issued.l3_action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
@@ -541,7 +540,7 @@ impl HrlTrainer {
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
         let sensing = agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
-        let l3_next = agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, layers, &goal_rows);
+        let l3_next = agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, layers, memory, &goal_rows);
         window.encode_s += t_encode.elapsed().as_secs_f64();
         let zs = agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {
