@@ -13,7 +13,7 @@ use hrlnav::agent::lidar_sectors;
 use hrlnav::config::WorldKind;
 use hrlnav::sim::VecEnv;
 use hrlnav::sim::robot::RobotParams;
-use hrlnav::train::{Curriculum, RunConfig};
+use hrlnav::train::{CsvRow, Curriculum, RunConfig};
 
 const TINY: &str = "[world]\nkind = \"rooms\"\n\
     [flat]\nlidar_sectors = 4\n\

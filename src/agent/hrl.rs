@@ -629,41 +629,29 @@ impl HrlAgent {
         self.observations[1].sensing_dim()
     }
 
-    /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `near [N, near_floats]` grids and
-    /// `ranges`, `hits [N, beams]` scans.
-    pub fn l2_sensing(&self, near: &[f32], near_floats: usize, ranges: &[f32], hits: &[u32], beams: usize, rows: &[usize]) -> Vec<f32> {
-        latents_then(&self.near, near, near_floats, rows, |i, latent, out| {
-            let scan = i * beams..(i + 1) * beams;
-            self.observations[1].write(&mut Row { latent, ranges: &ranges[scan.clone()], hits: &hits[scan], ..Row::default() }, out);
+    /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `obs`.
+    pub fn l2_sensing(&self, obs: &Observations, rows: &[usize]) -> Vec<f32> {
+        latents_then(&self.near, &obs.near, obs.near_floats, rows, |i, latent, out| {
+            let scan = i * obs.beams..(i + 1) * obs.beams;
+            self.observations[1].write(&mut Row { latent, ranges: &obs.ranges[scan.clone()], hits: &obs.hits[scan], ..Row::default() }, out);
         })
     }
 
-    /// L3's observation `[R, observations[2].dim()]` of rows `rows` of `far [N, far_floats]`
-    /// grids, `ranges`, `hits [N, beams]` scans, `layers [N]` and `memory [N]`; its first
-    /// `z_far` floats are the far latent, which `p3` sees. A row whose episode has issued no
-    /// goal yet starts its memory afresh; with `l3_frontier`, each row's scan joins its map.
-    #[allow(clippy::too_many_arguments)]
-    pub fn l3_obs(
-        &self,
-        far: &[f32],
-        far_floats: usize,
-        ranges: &[f32],
-        hits: &[u32],
-        beams: usize,
-        layers: &[EnvLayers],
-        memory: &mut [EnvMemory],
-        rows: &[usize],
-    ) -> Vec<f32> {
+    /// L3's observation `[R, observations[2].dim()]` of rows `rows` of `obs`, `layers [N]` and
+    /// `memory [N]`; its first `z_far` floats are the far latent, which `p3` sees. A row whose
+    /// episode has issued no goal yet starts its memory afresh; with `l3_frontier`, each row's
+    /// scan joins its map.
+    pub fn l3_obs(&self, obs: &Observations, layers: &[EnvLayers], memory: &mut [EnvMemory], rows: &[usize]) -> Vec<f32> {
         let o = &self.observations[2];
-        latents_then(&self.far, far, far_floats, rows, |i, latent, out| {
+        latents_then(&self.far, &obs.far, obs.far_floats, rows, |i, latent, out| {
             if layers[i].goals_issued == 0 {
                 o.reset(&mut memory[i]);
             }
-            let scan = i * beams..(i + 1) * beams;
+            let scan = i * obs.beams..(i + 1) * obs.beams;
             let mut row = Row {
                 latent,
-                ranges: &ranges[scan.clone()],
-                hits: &hits[scan],
+                ranges: &obs.ranges[scan.clone()],
+                hits: &obs.hits[scan],
                 episode_motion: layers[i].episode_motion,
                 memory: Some(&mut memory[i]),
                 mapper: self.frontier.as_ref(),
@@ -680,7 +668,7 @@ impl HrlAgent {
         let s = &self.settings;
         let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
         if !out.goal_rows.is_empty() {
-            out.l3_obs = self.l3_obs(&obs.far, obs.far_floats, &obs.ranges, &obs.hits, obs.beams, layers, memory, &out.goal_rows);
+            out.l3_obs = self.l3_obs(obs, layers, memory, &out.goal_rows);
             out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
             self.l3.act(&out.l3_obs, &mut out.l3_action);
             for (k, &i) in out.goal_rows.iter().enumerate() {
@@ -701,7 +689,7 @@ impl HrlAgent {
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
         if !out.sub_rows.is_empty() {
-            let sensing = self.l2_sensing(&obs.near, obs.near_floats, &obs.ranges, &obs.hits, obs.beams, &out.sub_rows);
+            let sensing = self.l2_sensing(obs, &out.sub_rows);
             let zs = self.l2_sensing_dim();
             for (k, &i) in out.sub_rows.iter().enumerate() {
                 out.l2_obs.extend_from_slice(&sensing[k * zs..(k + 1) * zs]);

@@ -35,7 +35,7 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::hac::{self, GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, span_transitions};
-use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, write_run_files};
+use super::{CsvRow, Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, write_run_files};
 use crate::agent::features::EnvMemory;
 use crate::agent::hrl::{
     DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, last_odometry, r_act, r_prog,
@@ -46,7 +46,6 @@ use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::run::{RunFile, RunFolder, load_p3};
 use crate::sim::VecEnv;
-use crate::sim::sensor::Observations;
 use crate::vae::GridKind;
 
 /// Value of the checkpoint's `format` metadata entry.
@@ -236,13 +235,13 @@ pub struct HrlRow {
     pub p3_recall: f64,
 }
 
-impl HrlRow {
-    pub fn header() -> String {
+impl CsvRow for HrlRow {
+    fn header() -> String {
         let layer = |k: usize| format!("l{k}_transitions,l{k}_mean_reward,l{k}_critic_loss,l{k}_actor_loss,l{k}_updates_per_sec,l{k}_hindsight");
         format!("{},{},{},{},p3_loss,p3_precision,p3_recall", MetricsRow::HEADER, layer(1), layer(2), layer(3))
     }
 
-    pub fn csv(&self) -> String {
+    fn csv(&self) -> String {
         let f = |x: f64| if x.is_finite() { format!("{x:.5}") } else { String::new() };
         let mut s = self.common.csv();
         for l in &self.layers {
@@ -250,16 +249,6 @@ impl HrlRow {
         }
         s + &format!(",{},{},{}", f(self.p3_loss), f(self.p3_precision), f(self.p3_recall))
     }
-}
-
-/// `metrics.csv` of the hierarchy.
-pub fn metrics_csv(rows: &[HrlRow]) -> String {
-    let mut s = HrlRow::header() + "\n";
-    for r in rows {
-        s += &r.csv();
-        s.push('\n');
-    }
-    s
 }
 
 /// The common curves, then each layer's mean reward and critic loss.
@@ -482,8 +471,8 @@ impl HrlTrainer {
         let infos: Vec<_> = out.info.to_vec();
         let collided = out.collided.to_vec();
         // Next observations: the final ones for ended episodes.
-        let Observations { far: next_far, near: next_near, ranges: next_ranges, hits: next_hits, .. } = out.next_obs().into_owned();
-        let (ff, nf, nb) = (out.obs.far_floats, out.obs.near_floats, out.obs.beams);
+        let next = out.next_obs();
+        let ff = out.obs.far_floats;
 
         // p3's "not reached" samples from random running envs' current observations.
         let running: Vec<usize> = (0..n).filter(|&i| !ended[i]).collect();
@@ -538,9 +527,9 @@ impl HrlTrainer {
         // 4. L2 stores its span where the subgoal ended; L1 its hindsight goals where it missed.
         let t_encode = Instant::now();
         let sub_rows: Vec<usize> = (0..n).filter(|&i| adv[i].sub_end).collect();
-        let sensing = agent.l2_sensing(&next_near, nf, &next_ranges, &next_hits, nb, &sub_rows);
+        let sensing = agent.l2_sensing(&next, &sub_rows);
         let goal_rows: Vec<usize> = (0..n).filter(|&i| adv[i].goal_end).collect();
-        let l3_next = agent.l3_obs(&next_far, ff, &next_ranges, &next_hits, nb, layers, memory, &goal_rows);
+        let l3_next = agent.l3_obs(&next, layers, memory, &goal_rows);
         window.encode_s += t_encode.elapsed().as_secs_f64();
         let zs = agent.l2_sensing_dim();
         for (k, &i) in sub_rows.iter().enumerate() {

@@ -298,8 +298,14 @@ pub struct MetricsRow {
 impl MetricsRow {
     pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,\
         updates_per_sec,max_geodesic,wall_s,sim_s,encode_s,learn_s";
+}
 
-    pub fn csv(&self) -> String {
+impl CsvRow for MetricsRow {
+    fn header() -> String {
+        Self::HEADER.into()
+    }
+
+    fn csv(&self) -> String {
         let f = |x: f64, digits: usize| if x.is_finite() { format!("{x:.digits$}") } else { String::new() };
         format!(
             "{},{},{},{},{},{},{},{},{:.1},{:.1},{},{:.1},{:.2},{:.2},{:.2}",
@@ -386,9 +392,16 @@ impl Window {
 const SMOOTH_WINDOW: usize = 21;
 const SMOOTH_ORDER: usize = 2;
 
+/// A row of a training run's `metrics.csv`: the flat agent's [`MetricsRow`], the hierarchy's
+/// [`hrl::HrlRow`].
+pub trait CsvRow {
+    fn header() -> String;
+    fn csv(&self) -> String;
+}
+
 /// `metrics.csv` of `rows`.
-pub fn metrics_csv(rows: &[MetricsRow]) -> String {
-    let mut s = format!("{}\n", MetricsRow::HEADER);
+pub fn metrics_csv<R: CsvRow>(rows: &[R]) -> String {
+    let mut s = R::header() + "\n";
     for r in rows {
         s += &r.csv();
         s.push('\n');
