@@ -80,7 +80,8 @@ fn beyond_the_paper_names_what_a_run_config_adds() {
     assert_eq!(design("agent = \"flat\"\n[train]\ncollisions_end_episodes = false\n"), "collisions did not end training episodes");
     assert_eq!(
         design("agent = \"hrl\"\n[hrl]\nl3_trail = 8\nl3_frontier = true\n"),
-        "L3 sees where it issued its last 8 goals; L3 sees the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen"
+        "L3 sees where it issued its last 8 goals; L3 sees the first goal range of its path to the nearest frontier of its own lidar map, \
+         or to the target once seen"
     );
     // The hierarchy's settings do not describe a flat run.
     assert_eq!(design("agent = \"flat\"\n[hrl]\nl2_lidar_sectors = 16\n"), "");

@@ -176,7 +176,8 @@ fn next_obs_is_the_final_observation_where_the_episode_ended_and_obs_elsewhere()
         let rows: Vec<f32> = (0..n).map(|i| i as f32).collect();
         let finals: Vec<f32> = fin.env.iter().map(|&i| -(i as f32)).collect();
         let spliced = out.splice_final(&rows, &finals);
-        for i in 0..n {
+        assert_eq!(spliced.len(), n);
+        for (i, &spliced_row) in spliced.iter().enumerate() {
             let ended = fin.env.iter().position(|&e| e == i);
             assert_eq!(ended.is_some(), out.info[i].is_some(), "env {i}");
             let (src, row) = match ended {
@@ -196,7 +197,7 @@ fn next_obs_is_the_final_observation_where_the_episode_ended_and_obs_elsewhere()
                 None => out.states[i],
             };
             assert_eq!(out.next_state(i), state, "env {i}");
-            assert_eq!(spliced[i], if ended.is_some() { -(i as f32) } else { i as f32 });
+            assert_eq!(spliced_row, if ended.is_some() { -(i as f32) } else { i as f32 });
             if ended.is_some() {
                 // The env's row of `obs` is already the next episode's.
                 assert_ne!(next.row(i).ranges, out.obs.row(i).ranges, "env {i}");
