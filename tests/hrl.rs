@@ -113,13 +113,15 @@ fn the_layers_act_on_their_own_time_scales() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nsubgoals_per_goal = 3\nsteps_per_subgoal = 4\n", "t").unwrap();
     let s = &cfg.run.hrl;
     let still = [0.0; 3];
-    let mut e = EnvLayers {
+    // A goal 0.9 m and a subgoal 0.3 m ahead, both being followed.
+    let following = || EnvLayers {
         goal: Vec2::new(0.9, 0.0),
         subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 },
         need_goal: false,
         need_sub: false,
         ..EnvLayers::default()
     };
+    let mut e = following();
     // The robot stands still: every 4th step L1's budget ends the subgoal, the 3rd such end the goal.
     let mut ends = Vec::new();
     for step in 1..=12 {
@@ -133,13 +135,7 @@ fn the_layers_act_on_their_own_time_scales() {
     }
     assert_eq!(ends, vec![(4, false), (8, false), (12, true)]);
     // Driving 0.25 m straight ahead reaches the subgoal (d1 within 0.1 m), not the goal.
-    let mut e = EnvLayers {
-        goal: Vec2::new(0.9, 0.0),
-        subgoal: Subgoal { position: Vec2::new(0.3, 0.0), velocity: 0.5 },
-        need_goal: false,
-        need_sub: false,
-        ..EnvLayers::default()
-    };
+    let mut e = following();
     let a = e.advance([0.25, 0.0, 0.0], false, s);
     assert!(a.d1 && a.sub_end && !a.d2 && !a.goal_end, "{a:?}");
     assert!((a.prog1_after - Vec2::new(0.05, 0.0)).length() < 1e-6 && (a.prog2 - Vec2::new(0.65, 0.0)).length() < 1e-6);
