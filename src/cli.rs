@@ -145,6 +145,10 @@ enum Command {
         /// Env transitions in total, overriding `train.steps` (also when resuming).
         #[arg(long)]
         steps: Option<u64>,
+        /// Wall-clock budget of this session: stop at the first checkpoint after this many
+        /// minutes (recorded in the run folder's stops.json; continue with --resume).
+        #[arg(long)]
+        minutes: Option<f64>,
         /// Threads for the simulator and the learner; defaults to every core.
         #[arg(long)]
         threads: Option<usize>,
@@ -303,7 +307,7 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{drawn}");
             }
         }
-        Command::Train { config, out, resume, steps, threads } => {
+        Command::Train { config, out, resume, steps, minutes, threads } => {
             if let Some(t) = threads {
                 rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global()?;
             }
@@ -312,7 +316,7 @@ fn run(cli: Cli) -> Result<()> {
                 (None, Some(config), Some(out)) => Start::Fresh { config, out },
                 _ => unreachable!("clap requires --config and --out without --resume"),
             };
-            println!("{}", crate::train::run(start, steps, &burn::tensor::Device::flex())?);
+            println!("{}", crate::train::run(start, steps, minutes, &burn::tensor::Device::flex())?);
         }
         Command::CollectGrids { config, env, samples, seed, out } => {
             println!("{}", crate::vae::command::collect_grids(config.as_deref(), &env, samples, seed, &out)?);

@@ -5,6 +5,7 @@
 pub mod flat;
 pub mod hac;
 pub mod hrl;
+pub mod stop;
 
 use std::collections::VecDeque;
 use std::path::Path;
@@ -21,6 +22,7 @@ use crate::sim::EpisodeInfo;
 use crate::vae::GridKind;
 use flat::FlatTrainer;
 use hrl::HrlTrainer;
+use stop::{Budget, StopReason, StopRecord};
 
 /// Where `hrlnav train` starts.
 #[derive(Debug, Clone, Copy)]
@@ -32,23 +34,26 @@ pub enum Start<'a> {
 }
 
 /// `hrlnav train`: trains the run `start` names on `device` to `steps` env transitions (the
-/// run's `train.steps` if `None`, also when resuming), with a progress bar, writing every run
-/// file as it goes; fresh runs get the shipped encoders.
-pub fn run(start: Start, steps: Option<u64>, device: &Device) -> Result<Trained> {
+/// run's `train.steps` if `None`, also when resuming), or until `minutes` of wall time or a
+/// signal stop it at a checkpoint, with a progress bar, writing every run file as it goes;
+/// fresh runs get the shipped encoders.
+pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: &Device) -> Result<Trained> {
+    let budget = Budget::new(minutes)?;
+    stop::stop_on_signals()?;
     let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
     match start {
         Start::Resume(dir) => match RunFolder::open(dir)?.cfg.run.agent {
-            AgentKind::Flat => train_with_progress(FlatTrainer::resume(dir, device)?, dir, steps),
-            AgentKind::Hrl => train_with_progress(HrlTrainer::resume(dir, device)?, dir, steps),
+            AgentKind::Flat => train_with_progress(FlatTrainer::resume(dir, device)?, dir, steps, &budget),
+            AgentKind::Hrl => train_with_progress(HrlTrainer::resume(dir, device)?, dir, steps, &budget),
         },
         Start::Fresh { config, out } => {
             anyhow::ensure!(!out.join(CHECKPOINT_FILE).exists(), "{} already holds a run; continue it with --resume {}", out.display(), out.display());
             let cfg = RunConfig::load(config)?;
             match cfg.run.agent {
-                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), device)?, out, steps),
+                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), device)?, out, steps, &budget),
                 AgentKind::Hrl => {
                     let near = crate::vae::shipped_weights(GridKind::Near).to_vec();
-                    train_with_progress(HrlTrainer::new(cfg, far(), near, device)?, out, steps)
+                    train_with_progress(HrlTrainer::new(cfg, far(), near, device)?, out, steps, &budget)
                 }
             }
         }
@@ -66,27 +71,33 @@ pub struct Trained {
     /// Success rate and mean return of the last metrics row (NaN without one).
     pub success_rate: f64,
     pub mean_return: f64,
+    pub stopped: StopReason,
 }
 
 impl std::fmt::Display for Trained {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
         write!(
             f,
-            "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}",
+            "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}{}",
             self.dir.display(),
             self.steps,
             self.episodes,
             self.updates,
             self.wall_s,
             self.success_rate,
-            self.mean_return
+            self.mean_return,
+            match self.stopped {
+                StopReason::Steps => "",
+                StopReason::Minutes => "; stopped at the first checkpoint after --minutes (continue with --resume)",
+                StopReason::Signal => "; interrupted, checkpoint written (continue with --resume)",
+            }
         )
     }
 }
 
 /// Trains to `steps` (default: the config's) with a progress bar that shows each new metrics
 /// row (printed to stderr instead where there is no terminal).
-fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<u64>) -> Result<Trained> {
+fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<u64>, budget: &Budget) -> Result<Trained> {
     if let Some(steps) = steps {
         // An end before the checkpoint would be written into config.toml while the run's
         // checkpoint stands past it (a resume with --steps 3580000 of a run at 3.6 M did so).
@@ -97,7 +108,7 @@ fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<
     let bar = crate::progress::bar(total, "env steps");
     bar.set_position(trainer.steps());
     let mut rows = trainer.rows().len();
-    train(&mut trainer, total, dir, |t| {
+    let stopped = train(&mut trainer, total, dir, budget, |t| {
         bar.set_position(t.steps());
         let log = t.rows();
         if log.len() > rows {
@@ -128,6 +139,7 @@ fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<
         wall_s: trainer.wall_s(),
         success_rate: last.map_or(f64::NAN, |l| l.0),
         mean_return: last.map_or(f64::NAN, |l| l.1),
+        stopped,
     })
 }
 
@@ -191,22 +203,38 @@ pub trait RunTrainer {
 }
 
 /// Trains until `until` env transitions, writing a metrics row every `train.log_every` and
-/// every run file to `dir` every `train.checkpoint_every` and at the end; `progress` sees
-/// the trainer after every vec step.
-pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, mut progress: impl FnMut(&T)) -> Result<()> {
+/// every run file to `dir` every `train.checkpoint_every` and at the end; stops early at the
+/// first checkpoint after `budget` is spent, or after the step a signal arrived in
+/// ([`stop`]); `progress` sees the trainer after every step. The stop is recorded in `dir`.
+pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, budget: &Budget, mut progress: impl FnMut(&T)) -> Result<StopReason> {
     let (log_every, checkpoint_every) = (trainer.cfg().run.train.log_every, trainer.cfg().run.train.checkpoint_every);
+    let mut reason = StopReason::Steps;
     while trainer.steps() < until {
         let before = trainer.steps();
         trainer.step()?;
         if trainer.steps() / log_every > before / log_every {
             trainer.log_row();
         }
+        progress(trainer);
         if trainer.steps() / checkpoint_every > before / checkpoint_every {
             trainer.save(dir)?;
+            if budget.spent() {
+                reason = StopReason::Minutes;
+                break;
+            }
         }
-        progress(trainer);
+        if stop::interrupted() {
+            eprintln!("interrupted: writing a checkpoint, then stopping (interrupt again to stop without one)");
+            reason = StopReason::Signal;
+            break;
+        }
     }
-    trainer.save(dir)
+    if reason != StopReason::Minutes {
+        // The budget stops right after a checkpoint; every other stop writes one here.
+        trainer.save(dir)?;
+    }
+    stop::record(dir, StopRecord { reason, step: trainer.steps(), wall_s: trainer.wall_s(), minutes: budget.minutes() })?;
+    Ok(reason)
 }
 
 /// The state of the curriculum.
