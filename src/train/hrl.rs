@@ -614,9 +614,12 @@ impl HrlTrainer {
 
         // 7. Updates.
         let t_learn = Instant::now();
-        for (learner, layer) in learners.iter_mut().zip(LAYERS) {
-            window.updates += learner.learn(layer_agent(agent, layer));
-        }
+        // The layers learn side by side: their nets, replays and noise streams are their own,
+        // so the result does not depend on the threads.
+        let [l1, l2, l3] = learners;
+        let (t1, t2, t3) = (&mut agent.l1, &mut agent.l2, &mut agent.l3);
+        let (u1, (u2, u3)) = rayon::join(|| l1.learn(t1), || rayon::join(|| l2.learn(t2), || l3.learn(t3)));
+        window.updates += u1 + u2 + u3;
         if (*steps / n as u64).is_multiple_of(s.p3.update_every) && p3.rings.iter().all(|r| r.len > 0) {
             let half = s.p3.batch_size / 2;
             let (mut x, mut y) = (Vec::new(), Vec::new());
