@@ -1,5 +1,7 @@
-//! Determinism: for a given seed the CPU simulator is bit-for-bit reproducible, whatever
-//! the number of rayon threads.
+//! Determinism: for a given seed the CPU simulator, and training the hierarchy on it, are
+//! bit-for-bit reproducible, whatever the number of rayon threads.
+
+mod common;
 
 use hrlnav::agent::Policy;
 use hrlnav::agent::random::RandomWalker;
@@ -63,4 +65,41 @@ fn one_and_two_threads_give_identical_rollouts() {
         let (other_seed, _) = rollout(kind, 2, 6);
         assert_ne!(one, other_seed, "{kind:?}: the seed must matter");
     }
+}
+
+/// A hierarchy with every observation feature and transition kind, learning within 3000 steps.
+const TINY_HRL: &str = "agent = \"hrl\"\n[world]\nkind = \"mazes\"\n\
+    [train]\nenvs = 8\nsteps = 3000\nseed = 3\ncheckpoint_every = 3000\nlog_every = 1000\n[td3]\nbatch_size = 32\n\
+    [hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\nl3_target_sectors = 16\nl3_trail = 8\nl3_visits = 5\nl3_frontier = true\n\
+    shield_margin = 0.03\ntest_probability = 0.3\n\
+    [hrl.l1]\nhidden = [16, 16]\nlearning_starts = 200\nhindsight_until = 0.0\n[hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\n\
+    [hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nbatch_size = 16\n";
+
+/// The columns of a run's metrics.csv that do not measure time.
+fn learning_columns(run: &std::path::Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    let rows: Vec<Vec<String>> = text.lines().map(|l| l.split(',').map(String::from).collect()).collect();
+    let timed = |name: &str| name.contains("per_sec") || name.ends_with("_s");
+    let keep: Vec<usize> = (0..rows[0].len()).filter(|&c| !timed(&rows[0][c])).collect();
+    rows.iter().map(|r| keep.iter().map(|&c| r[c].clone()).collect()).collect()
+}
+
+#[test]
+fn a_hierarchy_trains_the_same_on_one_thread_or_two() {
+    let dir = common::scratch("determinism", "hrl-threads");
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, TINY_HRL).unwrap();
+    let runs: Vec<Vec<Vec<String>>> = ["1", "2"]
+        .iter()
+        .map(|threads| {
+            let run = dir.join(format!("threads-{threads}"));
+            let out = common::hrlnav(&["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", threads]);
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            learning_columns(&run)
+        })
+        .collect();
+    assert_eq!(runs[0].len(), 4, "a header and three rows");
+    let updates = runs[0][0].iter().position(|c| c == "l1_critic_loss").unwrap();
+    assert!(!runs[0][3][updates].is_empty(), "L1 learned within the run");
+    assert_eq!(runs[0], runs[1]);
 }
