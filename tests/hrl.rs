@@ -469,3 +469,28 @@ fn a_hierarchy_run_killed_with_sigkill_resumes_and_is_evaluated() {
     let out = common::hrlnav(&["eval", "--agent", "hrl", "--run", dir.join("nothing").to_str().unwrap()]);
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("not a run folder"));
 }
+
+#[test]
+fn updates_per_vec_step_do_not_depend_on_the_number_of_envs() {
+    use hrlnav::train::RunTrainer;
+    use hrlnav::train::hrl::HrlTrainer;
+    let updates = |envs: usize| {
+        let cfg = RunConfig::from_toml_str(
+            &format!(
+                "agent = \"hrl\"\n[train]\nenvs = {envs}\n\
+                 [hrl.l1]\nupdates_per_transition = 0.0\nupdates_per_vec_step = 1.5\nlearning_starts = 0\nbatch_size = 4\nhidden = [8]\n"
+            ),
+            "t",
+        )
+        .unwrap();
+        let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
+        let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &burn::tensor::Device::flex()).unwrap();
+        for _ in 0..10 {
+            t.step().unwrap();
+        }
+        t.updates()[0]
+    };
+    // 1.5 updates owed per vec step, from the first (the replay holds a batch of 4 at once).
+    assert_eq!(updates(4), 15);
+    assert_eq!(updates(16), 15);
+}

@@ -272,6 +272,13 @@ pub struct LayerSettings {
     pub hidden: Vec<usize>,
     /// Gradient updates per transition this layer collects (fractions accumulate).
     pub updates_per_transition: f32,
+    /// Gradient updates per vectorised step on top, whatever the number of envs (FastTD3's
+    /// recipe for many envs); 0 (the committed runs) for none.
+    #[serde(default)]
+    pub updates_per_vec_step: f32,
+    /// This layer's batch size, when not the run's `td3.batch_size`.
+    #[serde(default)]
+    pub batch_size: Option<usize>,
     /// The layer acts uniformly at random until its replay holds this many transitions.
     pub learning_starts: usize,
     /// Replay capacity, transitions.
@@ -298,6 +305,7 @@ impl LayerSettings {
         Td3Config {
             hidden: self.hidden.clone(),
             learning_starts: self.learning_starts,
+            batch_size: self.batch_size.unwrap_or(common.batch_size),
             buffer_size: self.buffer_size,
             exploration_noise: self.exploration_noise,
             gamma: self.gamma.unwrap_or(common.gamma),
@@ -342,6 +350,8 @@ impl HrlSettings {
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
             ensure(l.updates_per_transition >= 0.0, &format!("field `hrl.{name}.updates_per_transition` must be >= 0"))?;
+            ensure(l.updates_per_vec_step >= 0.0, &format!("field `hrl.{name}.updates_per_vec_step` must be >= 0"))?;
+            ensure(l.batch_size.is_none_or(|b| b > 0), &format!("field `hrl.{name}.batch_size` must be >= 1"))?;
             ensure(l.buffer_size > 0, &format!("field `hrl.{name}.buffer_size` must be >= 1"))?;
             ensure(l.exploration_noise >= 0.0, &format!("field `hrl.{name}.exploration_noise` must be >= 0"))?;
             ensure((0.0..=1.0).contains(&l.random_action_probability), &format!("field `hrl.{name}.random_action_probability` must be in [0, 1]"))?;

@@ -15,7 +15,8 @@
 //!    episode succeeded), of L3's observations and of a few random running envs per step
 //!    (never reached: reaching ends the episode).
 //! 5. Each layer's [`Learner`] makes the updates its transitions bought
-//!    (`updates_per_transition` each); `p3` learns on balanced batches.
+//!    (`updates_per_transition` each, plus `updates_per_vec_step`); `p3` learns on balanced
+//!    batches.
 //!
 //! Collision or target ends the episode for all three layers with the terminal flag; a
 //! time-out bootstraps. With `train.collisions_end_episodes = false` (beyond the paper) a
@@ -100,7 +101,8 @@ struct Spans {
 struct Learner {
     settings: LayerSettings,
     replay: ReplayBuffer,
-    /// Updates owed (fractions of `updates_per_transition` accumulate).
+    /// Updates owed (fractions of `updates_per_transition` and `updates_per_vec_step`
+    /// accumulate).
     credit: f32,
     /// Running mean reward per transition (`None` before the first).
     running: Option<f32>,
@@ -146,6 +148,9 @@ impl Learner {
     /// The updates owed, on `td3`, once the replay holds a batch and the warm-up is over (owed
     /// updates lapse before); how many were made.
     fn learn(&mut self, td3: &mut Td3) -> u64 {
+        if self.settings.updates_per_vec_step > 0.0 {
+            self.credit += self.settings.updates_per_vec_step;
+        }
         if self.replay.len() < self.settings.learning_starts.max(td3.cfg.batch_size) {
             self.credit = 0.0;
             return 0;
