@@ -249,6 +249,14 @@ enum Command {
         #[arg(long)]
         shield_margin: Option<f32>,
     },
+    /// The ablation table: one row per run folder under `RESULTS/ablations/<name>/<world>/`
+    /// (and the headline runs), read from each folder's README, config, eval.json and metrics.
+    Ablations {
+        #[arg(long, default_value = "results")]
+        results: PathBuf,
+        #[arg(long, default_value = "docs/ablations.md")]
+        out: PathBuf,
+    },
     /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
     Td3 {
         #[arg(long, value_enum)]
@@ -448,6 +456,9 @@ fn run(cli: Cli) -> Result<()> {
                             Some(evaluate(&common, agent, run.as_deref(), trials, seed, None, None, Some(&csv), shield_margin.filter(|_| trained), false)?)
                         }
                     };
+                    if let (Some(dir), Some(summary)) = (&run, &summary) {
+                        crate::report::write_eval(dir, summary)?;
+                    }
                     let beyond_paper = match (&run, &summary) {
                         (Some(dir), Some(_)) => crate::report::beyond_paper(&crate::train::RunConfig::load(&dir.join("config.toml"))?.run, shield_margin),
                         _ if agent == AgentKind::Frontier => crate::report::FRONTIER.into(),
@@ -462,6 +473,7 @@ fn run(cli: Cli) -> Result<()> {
             crate::fsutil::write_atomic(&out.with_extension("json"), serde_json::to_string_pretty(&cells)?.as_bytes())?;
             println!("{table}\n{}: written, with the evaluations in {}", out.display(), out.with_extension("json").display());
         }
+        Command::Ablations { results, out } => println!("{}\n{}: written", crate::ablations::write(&results, &out)?, out.display()),
         Command::Render { common, agent, run, seed, episodes, out, grids, shield_margin } => {
             let (s, trained) = agent_setup(&common, agent, run.as_deref(), shield_margin)?;
             let mut env = make_env(&s, 1, GridReadback::Host)?;

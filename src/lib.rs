@@ -4,6 +4,7 @@
 //! evaluation metrics ([`eval`]), agents ([`agent`]), TD3 ([`rl`]), the occupancy-grid VAEs
 //! ([`vae`]), PNG pictures ([`render`]) and the benchmark behind `hrlnav bench` ([`bench`]).
 
+pub mod ablations;
 pub mod agent;
 pub mod bench;
 pub mod cli;

@@ -1,7 +1,9 @@
 //! `hrlnav report`: the paper's Table 1 (random walker, flat agent, hierarchy × rooms,
 //! mazes × success, SPL) with our evaluations beside the paper's numbers.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
 
 use serde::Serialize;
 
@@ -78,6 +80,11 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
         (None, None) => {}
     }
     parts.join("; ")
+}
+
+/// Records `summary` as the run folder's `eval.json`: the line `hrlnav eval --json` prints.
+pub fn write_eval(run: &Path, summary: &Summary) -> Result<()> {
+    crate::fsutil::write_atomic(&run.join("eval.json"), format!("{}\n", serde_json::to_string(summary)?).as_bytes())
 }
 
 fn paper(agent: &str, world: &str) -> (f64, f64) {
