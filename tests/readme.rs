@@ -1,5 +1,6 @@
-//! The README stays a manual (at most 250 lines), and every relative link in README.md,
-//! docs/*.md and the run folders' README.md files points to a file or folder that exists.
+//! The README stays a manual (at most 250 lines) whose results table is the one `hrlnav report`
+//! wrote, and every relative link in README.md, docs/*.md and the run folders' README.md files
+//! points to a file or folder that exists.
 
 use std::path::{Path, PathBuf};
 
@@ -70,4 +71,15 @@ fn the_link_parser_finds_links_and_a_missing_target_is_caught() {
     let targets = link_targets("see [a](src/cli.rs) and [b](docs/none.md#x), not (plain) text");
     assert_eq!(targets, ["src/cli.rs", "docs/none.md#x"]);
     assert!(Path::new("src/cli.rs").exists() && !Path::new("docs/none.md").exists());
+}
+
+#[test]
+fn the_readmes_results_table_is_the_one_report_wrote() {
+    let readme = std::fs::read_to_string("README.md").unwrap();
+    let table = std::fs::read_to_string("results/table.md").unwrap();
+    let rows: Vec<&str> = readme.lines().filter(|l| l.starts_with("| rooms | ") || l.starts_with("| mazes | ")).collect();
+    assert_eq!(rows.len(), 4, "success and SPL per world");
+    for row in rows {
+        assert!(table.lines().any(|l| l == row), "README row {row:?} is not in results/table.md: copy it from there");
+    }
 }
