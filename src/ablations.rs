@@ -150,7 +150,7 @@ fn last_metrics(path: &Path) -> Result<(Option<u64>, Option<f64>)> {
     };
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().with_context(|| format!("{}: empty", path.display()))?.split(',').collect();
-    let Some(last) = lines.last() else { return Ok((None, None)) };
+    let Some(last) = lines.next_back() else { return Ok((None, None)) };
     let cells: Vec<&str> = last.split(',').collect();
     let column = |name: &str| -> Result<&str> {
         let k = header.iter().position(|h| *h == name).with_context(|| format!("{}: no `{name}` column", path.display()))?;
