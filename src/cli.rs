@@ -236,6 +236,14 @@ enum Command {
         #[arg(long)]
         shield_margin: Option<f32>,
     },
+    /// The ablation table: one row per run folder under `RESULTS/ablations/<name>/<world>/`
+    /// (and the headline runs), read from each folder's README, config, eval.json and metrics.
+    Ablations {
+        #[arg(long, default_value = "results")]
+        results: PathBuf,
+        #[arg(long, default_value = "docs/ablations.md")]
+        out: PathBuf,
+    },
     /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
     Td3 {
         #[arg(long, value_enum)]
@@ -302,6 +310,7 @@ fn run(cli: Cli) -> Result<()> {
             let table = crate::report::run(&ReportRequest { results, trials, seed, out: out.clone(), shield_margin })?;
             println!("{table}\n{}: written, with the evaluations in {}", out.display(), out.with_extension("json").display());
         }
+        Command::Ablations { results, out } => println!("{}\n{}: written", crate::ablations::write(&results, &out)?, out.display()),
         Command::Render { common, agent, run, seed, episodes, out, grids, shield_margin } => {
             for drawn in crate::render::render(&RenderRequest { agent, sim: common.sim(), run, seed, episodes, out, grids, shield_margin })? {
                 println!("{drawn}");

@@ -6,6 +6,7 @@
 //! Table 1 ([`report`]) and the benchmark behind `hrlnav bench` ([`bench`]). The command line
 //! ([`cli`]) parses and calls one of these per command.
 
+pub mod ablations;
 pub mod agent;
 pub mod bench;
 pub mod cli;

@@ -1,9 +1,10 @@
 //! `hrlnav report`: the paper's Table 1 (random walker, flat agent, hierarchy × rooms,
 //! mazes × success, SPL) with our evaluations beside the paper's numbers.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
+
 use serde::Serialize;
 
 use crate::agent::features::{flat_layout, hrl_layouts};
@@ -108,6 +109,9 @@ pub fn run(req: &ReportRequest) -> Result<String> {
                     })?)
                 }
             };
+            if let (Some(dir), Some(summary)) = (&run, &summary) {
+                write_eval(dir, summary)?;
+            }
             let beyond_paper = match (&run, &summary) {
                 (Some(dir), Some(_)) => beyond_paper(&RunFolder::open(dir)?.cfg.run, req.shield_margin),
                 _ if agent == Agent::Frontier => FRONTIER.into(),
@@ -121,6 +125,11 @@ pub fn run(req: &ReportRequest) -> Result<String> {
     write_atomic(&req.out, table.as_bytes())?;
     write_atomic(&req.out.with_extension("json"), serde_json::to_string_pretty(&cells)?.as_bytes())?;
     Ok(table)
+}
+
+/// Records `summary` as the run folder's `eval.json`: the line `hrlnav eval --json` prints.
+pub fn write_eval(run: &Path, summary: &Summary) -> Result<()> {
+    write_atomic(&run.join("eval.json"), format!("{}\n", serde_json::to_string(summary)?).as_bytes())
 }
 
 fn paper(agent: &str, world: &str) -> (f64, f64) {
