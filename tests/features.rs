@@ -109,12 +109,12 @@ fn the_trail_is_the_last_goal_origins_from_where_the_robot_stands() {
     let mut row = Row { memory: Some(&mut memory), ..Row::default() };
     assert_eq!(write(&l, &mut row), [0.0; 4]);
     // A goal issued 1 m ahead of the start; the robot now 2 m ahead: 1 m and 2 m behind, over 2 m.
-    l.update(&mut memory, at(1.0));
+    memory.remember_goal(at(1.0));
     let mut row = Row { memory: Some(&mut memory), episode_motion: at(2.0), ..Row::default() };
     assert_eq!(write(&l, &mut row), [-0.5, 0.0, -1.0, 0.0]);
     assert_eq!(memory.origins(), [Vec2::new(1.0, 0.0)]);
     // A new episode forgets it.
-    l.reset(&mut memory);
+    memory.reset();
     let mut row = Row { memory: Some(&mut memory), episode_motion: at(2.0), ..Row::default() };
     assert_eq!(write(&l, &mut row), [-1.0, 0.0, -1.0, 0.0]);
     assert!(error(&Feature::Trail(Trail { len: 17, scale: 1.0 })).contains("hrl.l3_trail"));
@@ -132,12 +132,12 @@ fn the_map_of_visits_counts_goal_origins_around_the_robot() {
     // Goals from the start (twice) and 1 m ahead, the robot at the start: centre twice (1),
     // row 2 (x = +1 m), column 1 (y = 0) once (0.5).
     for x in [0.0, 0.0, 1.0] {
-        l.update(&mut memory, at(x));
+        memory.remember_goal(at(x));
     }
     assert_eq!(write(&l, &mut Row { memory: Some(&mut memory), ..Row::default() }), [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.5, 0.0]);
     // 2 m ahead of the start: the origins are 1 m (row 0) and 2 m behind (off the map).
     assert_eq!(write(&l, &mut Row { memory: Some(&mut memory), episode_motion: at(2.0), ..Row::default() }), [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-    l.reset(&mut memory);
+    memory.reset();
     assert_eq!(write(&l, &mut Row { memory: Some(&mut memory), ..Row::default() }), [0.0; 9]);
     assert!(error(&Feature::Visits(Visits { side: 4, cell: 1.0 })).contains("hrl.l3_visits"));
     assert!(error(&Feature::Visits(Visits { side: 17, cell: 1.0 })).contains("hrl.l3_visits"));
@@ -167,7 +167,7 @@ fn the_frontier_cue_leads_to_the_pole_its_map_remembers_until_a_new_episode() {
     let blind: Vec<u32> = hits.iter().map(|&h| if h == HitClass::Target as u32 { HitClass::None as u32 } else { h }).collect();
     assert_eq!(cue(&mut memory, &blind)[2], 1.0);
     // ... until a new episode empties it.
-    l.reset(&mut memory);
+    memory.reset();
     assert_eq!(cue(&mut memory, &blind)[2], 0.0);
     assert!(l.describe("L3 sees")[0].starts_with("L3 sees the first goal range of its path to the nearest frontier"));
 }

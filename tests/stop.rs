@@ -7,7 +7,7 @@ mod common;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{hrlnav, metric_steps, scratch};
+use common::{hrlnav, metric_steps, scratch, train_until_rows};
 use hrlnav::train::stop::{STOPS_FILE, StopReason, StopRecord};
 
 /// A flat run far longer than any test waits for.
@@ -54,16 +54,7 @@ fn minutes_stop_at_the_first_checkpoint_after_the_budget_and_are_recorded() {
 fn sigterm_writes_a_checkpoint_and_exits_cleanly() {
     let dir = scratch("stop", "sigterm");
     let (cfg, run) = start(&dir);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hrlnav"))
-        .args(["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"])
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    while metric_steps(&run).len() < 2 {
-        assert!(t0.elapsed() < Duration::from_secs(300), "no second checkpoint after 5 minutes");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before the signal");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    let mut child = train_until_rows(&cfg, &run, 2);
     let periodic = *metric_steps(&run).last().unwrap();
     assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
     let status = child.wait().unwrap();

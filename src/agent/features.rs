@@ -7,8 +7,8 @@
 //! ([`ObsLayout::write`]) and says in words what it adds to the paper's design
 //! ([`Feature::describe`], what `hrlnav report` prints). State kept over an episode (the
 //! goal origins behind L3's trail and map of visits, the frontier map) lives in one
-//! [`EnvMemory`] per env that the caller owns; [`ObsLayout::reset`] starts an episode and
-//! [`ObsLayout::update`] follows L3 when it issues a goal.
+//! [`EnvMemory`] per env that the caller owns; [`EnvMemory::reset`] starts an episode and
+//! [`EnvMemory::remember_goal`] follows L3 when it issues a goal.
 //!
 //! The config keeps one field per knob (`hrl.l3_trail = 8`, `flat.lidar_sectors = 16`, …);
 //! [`hrl_layouts`] and [`flat_layout`] are the one place where those fields become lists.
@@ -72,6 +72,13 @@ pub struct Sectors {
     pub count_field: Option<&'static str>,
     /// Its words join the feature before it (`"… and the target's returns per sector"`).
     pub joins_previous: bool,
+}
+
+impl Sectors {
+    /// `sectors` sectors cut to `range`, asked for by `field` with its range in `range_field`.
+    pub fn new(sectors: usize, range: f32, field: &'static str, range_field: &'static str) -> Self {
+        Self { sectors, range, field, range_field, count_field: None, joins_previous: false }
+    }
 }
 
 /// Where L3 issued its last `len` goals (at most [`MAX_L3_TRAIL`]), seen from the current
@@ -226,6 +233,22 @@ impl EnvMemory {
     pub fn origins(&self) -> &[Vec2] {
         &self.origins[..(self.issued as usize).min(MAX_GOAL_ORIGINS)]
     }
+
+    /// A new episode: no goal origins (the trail's and the visits' alike), an empty map.
+    pub fn reset(&mut self) {
+        self.origins.fill(Vec2::ZERO);
+        self.issued = 0;
+        if let Some(map) = self.map.as_mut() {
+            map.reset();
+        }
+    }
+
+    /// L3 issues a goal where `episode_motion` brought the robot: the newest goal origin.
+    pub fn remember_goal(&mut self, episode_motion: Motion) {
+        self.origins.rotate_right(1);
+        self.origins[0] = episode_motion.translation;
+        self.issued += 1;
+    }
 }
 
 /// What the features read to write env `i`'s row.
@@ -281,23 +304,6 @@ impl ObsLayout {
             }
         }
         parts
-    }
-
-    /// A new episode in `memory`'s env: no goal origins (the trail's and the visits' alike),
-    /// an empty map.
-    pub fn reset(&self, memory: &mut EnvMemory) {
-        memory.origins.fill(Vec2::ZERO);
-        memory.issued = 0;
-        if let Some(map) = memory.map.as_mut() {
-            map.reset();
-        }
-    }
-
-    /// L3 issues a goal where `episode_motion` brought the robot: the newest goal origin.
-    pub fn update(&self, memory: &mut EnvMemory, episode_motion: Motion) {
-        memory.origins.rotate_right(1);
-        memory.origins[0] = episode_motion.translation;
-        memory.issued += 1;
     }
 
     /// Appends the sensing features' slices of one row (every feature but the progress).
@@ -379,25 +385,24 @@ impl Frontier {
 ///
 /// A knob left at 0 (false) adds nothing.
 pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize) -> [ObsLayout; 3] {
-    let sectors = |sectors: usize, range: f32, field, range_field| Sectors { sectors, range, field, range_field, count_field: None, joins_previous: false };
     let mut l2 = vec![Feature::NearLatent { z: near_z }];
     if s.l2_lidar_sectors > 0 {
-        l2.push(Feature::LidarSectors(sectors(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_lidar_sectors", "hrl.l2_lidar_range")));
+        l2.push(Feature::LidarSectors(Sectors::new(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_lidar_sectors", "hrl.l2_lidar_range")));
     }
     if s.l2_target_sectors {
         l2.push(Feature::TargetSectors(Sectors {
             count_field: Some("hrl.l2_lidar_sectors"),
             joins_previous: true,
-            ..sectors(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_target_sectors", "hrl.l2_lidar_range")
+            ..Sectors::new(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_target_sectors", "hrl.l2_lidar_range")
         }));
     }
     l2.push(Feature::Prog2);
     let mut l3 = vec![Feature::FarLatent { z: far_z }];
     if s.l3_lidar_sectors > 0 {
-        l3.push(Feature::LidarSectors(sectors(s.l3_lidar_sectors, s.l3_lidar_range, "hrl.l3_lidar_sectors", "hrl.l3_lidar_range")));
+        l3.push(Feature::LidarSectors(Sectors::new(s.l3_lidar_sectors, s.l3_lidar_range, "hrl.l3_lidar_sectors", "hrl.l3_lidar_range")));
     }
     if s.l3_target_sectors > 0 {
-        l3.push(Feature::TargetSectors(sectors(s.l3_target_sectors, s.l3_target_range, "hrl.l3_target_sectors", "hrl.l3_target_range")));
+        l3.push(Feature::TargetSectors(Sectors::new(s.l3_target_sectors, s.l3_target_range, "hrl.l3_target_sectors", "hrl.l3_target_range")));
     }
     if s.l3_trail > 0 {
         l3.push(Feature::Trail(Trail { len: s.l3_trail, scale: s.goal_range }));
@@ -416,14 +421,7 @@ pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize) -> [ObsLayout; 
 pub fn flat_layout(z: usize, lidar_sectors: usize, lidar_range: f32) -> ObsLayout {
     let mut features = vec![Feature::FarLatent { z }, Feature::Velocities];
     if lidar_sectors > 0 {
-        features.push(Feature::LidarSectors(Sectors {
-            sectors: lidar_sectors,
-            range: lidar_range,
-            field: "flat.lidar_sectors",
-            range_field: "flat.lidar_range",
-            count_field: None,
-            joins_previous: false,
-        }));
+        features.push(Feature::LidarSectors(Sectors::new(lidar_sectors, lidar_range, "flat.lidar_sectors", "flat.lidar_range")));
     }
     ObsLayout { features }
 }

@@ -404,8 +404,8 @@ pub struct EnvLayers {
     pub prog2_at_subgoal: Vec2,
     /// Motion since the episode started, for pictures and L3's trail.
     pub episode_motion: Motion,
-    /// Goals L3 has issued this episode (0: the env's [`EnvMemory`] starts a new episode
-    /// when L3 next observes).
+    /// Goals L3 has issued this episode; 0 tells L3's observation that a new episode began,
+    /// so the env's [`EnvMemory`] starts afresh there, whoever owns it.
     pub goals_issued: u32,
     pub goal_testing: bool,
     pub sub_testing: bool,
@@ -652,10 +652,9 @@ impl HrlAgent {
     /// episode has issued no goal yet starts its memory afresh; with `l3_frontier`, each row's
     /// scan joins its map.
     pub fn l3_obs(&self, obs: &Observations, layers: &[EnvLayers], memory: &mut [EnvMemory], rows: &[usize]) -> Vec<f32> {
-        let o = &self.observations[2];
         latents_then(&self.far, &obs.far, obs.far_floats, rows, |i, latent, out| {
             if layers[i].goals_issued == 0 {
-                o.reset(&mut memory[i]);
+                memory[i].reset();
             }
             let scan = i * obs.beams..(i + 1) * obs.beams;
             let mut row = Row {
@@ -667,7 +666,7 @@ impl HrlAgent {
                 mapper: self.frontier.as_ref(),
                 ..Row::default()
             };
-            o.write(&mut row, out);
+            self.observations[2].write(&mut row, out);
         })
     }
 
@@ -685,7 +684,7 @@ impl HrlAgent {
                 let a = &mut out.l3_action[k * L3_ACT..(k + 1) * L3_ACT];
                 explore.perturb(Layer::L3, a);
                 let e = &mut layers[i];
-                self.observations[2].update(&mut memory[i], e.episode_motion);
+                memory[i].remember_goal(e.episode_motion);
                 // A new goal: fresh budgets, and L2 acts next.
                 *e = EnvLayers {
                     goal: s.goal(a),
@@ -843,7 +842,7 @@ impl Policy for HrlPolicy {
     }
 
     fn observe(&mut self, out: &StepOutput) {
-        let s = self.agent.settings.clone();
+        let s = &self.agent.settings;
         // p3 on every observation: the final one of ended episodes (reached = success), the
         // current one of the others (not reached: reaching ends an episode).
         let running: Vec<usize> = (0..self.layers.len()).filter(|&i| out.info[i].is_none()).collect();
@@ -865,7 +864,7 @@ impl Policy for HrlPolicy {
                 self.layers[i] = EnvLayers::default();
                 self.last_markers[i] = std::mem::take(&mut self.markers[i]);
             } else {
-                self.layers[i].advance(last_odometry(out, i), false, &s);
+                self.layers[i].advance(last_odometry(out, i), false, s);
             }
         }
     }

@@ -236,10 +236,9 @@ impl FlatTrainer {
         )
     }
 
-    /// Continues the run in `dir`: its config, encoder and checkpoint; the envs start new
+    /// Continues the opened run folder `run`: its config, encoder and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
-    pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
-        let run = RunFolder::open(dir)?;
+    pub fn resume(run: RunFolder, device: &Device) -> Result<Self> {
         let checkpoint = run.checkpoint(FORMAT)?;
         let encoder = run.encoder(GridKind::Far, device)?;
         let state: State = checkpoint.state()?;

@@ -38,14 +38,12 @@ use serde::{Deserialize, Serialize};
 use super::hac::{self, GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, span_transitions};
 use super::{CsvRow, Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, write_run_files};
 use crate::agent::features::EnvMemory;
-use crate::agent::hrl::{
-    DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, last_odometry, r_act, r_prog,
-};
+use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
-use crate::run::{RunFile, RunFolder, load_p3};
+use crate::run::{RunFile, RunFolder, encoder_file, load_p3};
 use crate::sim::VecEnv;
 use crate::vae::GridKind;
 
@@ -469,12 +467,8 @@ impl HrlTrainer {
         let t_sim = Instant::now();
         let out = env.step(&actions)?;
         window.sim_s += t_sim.elapsed().as_secs_f64();
-        let terminated = out.terminated.to_vec();
-        let r_env = out.reward.to_vec();
-        let ended: Vec<bool> = out.info.iter().map(|i| i.is_some()).collect();
-        let odometry: Vec<[f32; 3]> = (0..n).map(|i| last_odometry(&out, i)).collect();
-        let infos: Vec<_> = out.info.to_vec();
-        let collided = out.collided.to_vec();
+        let (terminated, r_env, infos, collided) = (out.terminated, out.reward, out.info, out.collided);
+        let ended: Vec<bool> = infos.iter().map(|i| i.is_some()).collect();
         // Next observations: the final ones for ended episodes.
         let next = out.next_obs();
         let ff = out.obs.far_floats;
@@ -496,7 +490,8 @@ impl HrlTrainer {
         for i in 0..n {
             let before = layers[i].sub_motion;
             // A collision ends the (sub)goal under it even where the episode goes on.
-            let a = layers[i].advance(odometry[i], ended[i] || collided[i], s);
+            let odometry = next.odometry[3 * i..3 * i + 3].try_into().expect("3 floats");
+            let a = layers[i].advance(odometry, ended[i] || collided[i], s);
             let e = layers[i];
             // A (sub)goal issued inside its threshold would make r_prog's normalisation explode.
             let progress = r_prog(a.prog1_before, a.prog1_after, e.subgoal.position.length().max(s.subgoal_threshold), a.d1, s.prog_bonus);
@@ -696,7 +691,7 @@ impl HrlTrainer {
             dir,
             RunFiles {
                 cfg: &self.cfg,
-                encoders: &[("encoder.bpk", &self.encoder_bytes[0]), ("encoder-near.bpk", &self.encoder_bytes[1])],
+                encoders: &[(encoder_file(GridKind::Far), &self.encoder_bytes[0]), (encoder_file(GridKind::Near), &self.encoder_bytes[1])],
                 checkpoint: tensors,
                 checkpoint_format: FORMAT,
                 state: serde_json::to_string(&state)?,
@@ -708,10 +703,9 @@ impl HrlTrainer {
         )
     }
 
-    /// Continues the run in `dir`: its config, encoders and checkpoint; the envs start new
+    /// Continues the opened run folder `run`: its config, encoders and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
-    pub fn resume(dir: &Path, device: &Device) -> Result<Self> {
-        let run = RunFolder::open(dir)?;
+    pub fn resume(run: RunFolder, device: &Device) -> Result<Self> {
         let checkpoint = run.checkpoint(FORMAT)?;
         let far = run.encoder(GridKind::Far, device)?;
         let near = run.encoder(GridKind::Near, device)?;

@@ -42,10 +42,13 @@ pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: &Devi
     stop::stop_on_signals()?;
     let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
     match start {
-        Start::Resume(dir) => match RunFolder::open(dir)?.cfg.run.agent {
-            AgentKind::Flat => train_with_progress(FlatTrainer::resume(dir, device)?, dir, steps, &budget),
-            AgentKind::Hrl => train_with_progress(HrlTrainer::resume(dir, device)?, dir, steps, &budget),
-        },
+        Start::Resume(dir) => {
+            let run = RunFolder::open(dir)?;
+            match run.cfg.run.agent {
+                AgentKind::Flat => train_with_progress(FlatTrainer::resume(run, device)?, dir, steps, &budget),
+                AgentKind::Hrl => train_with_progress(HrlTrainer::resume(run, device)?, dir, steps, &budget),
+            }
+        }
         Start::Fresh { config, out } => {
             anyhow::ensure!(!out.join(CHECKPOINT_FILE).exists(), "{} already holds a run; continue it with --resume {}", out.display(), out.display());
             let cfg = RunConfig::load(config)?;

@@ -124,25 +124,33 @@ pub fn metric_steps(dir: &std::path::Path) -> Vec<u64> {
     metric_column(dir, "step").into_iter().map(|s| s as u64).collect()
 }
 
-/// Trains the run config `config` (`total` steps, a checkpoint every 2 rows) in `dir/run`,
-/// kills it with SIGKILL after two checkpoints, checks that a second start is refused, and
-/// resumes it to the end: rows before the checkpoint kept as they were, steps continuous,
-/// the config unchanged and every `files` present. Returns the run folder.
-pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &[&str]) -> std::path::PathBuf {
+/// A `hrlnav train` of the run config `cfg` into `run` on one thread, still running once its
+/// `metrics.csv` holds `rows` rows (it fails the test if the run ends before, or takes over
+/// 5 minutes).
+pub fn train_until_rows(cfg: &std::path::Path, run: &std::path::Path, rows: usize) -> std::process::Child {
     use std::time::{Duration, Instant};
-    let cfg = dir.join("tiny.toml");
-    std::fs::write(&cfg, config).unwrap();
-    let run = dir.join("run");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav"))
         .args(["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"])
         .spawn()
         .unwrap();
     let t0 = Instant::now();
-    while metric_steps(&run).len() < 4 {
-        assert!(t0.elapsed() < Duration::from_secs(300), "no second checkpoint after 5 minutes");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
+    while metric_steps(run).len() < rows {
+        assert!(t0.elapsed() < Duration::from_secs(300), "not {rows} metrics rows after 5 minutes");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was stopped");
         std::thread::sleep(Duration::from_millis(20));
     }
+    child
+}
+
+/// Trains the run config `config` (`total` steps, a checkpoint every 2 rows) in `dir/run`,
+/// kills it with SIGKILL after two checkpoints, checks that a second start is refused, and
+/// resumes it to the end: rows before the checkpoint kept as they were, steps continuous,
+/// the config unchanged and every `files` present. Returns the run folder.
+pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &[&str]) -> std::path::PathBuf {
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, config).unwrap();
+    let run = dir.join("run");
+    let mut child = train_until_rows(&cfg, &run, 4);
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     let saved = metric_steps(&run);
