@@ -152,6 +152,16 @@ pub struct FlatSettings {
     /// Those returns are cut to this range, m.
     #[serde(default = "crate::agent::default_lidar_range")]
     pub lidar_range: f32,
+    /// Gradient updates per vectorised step on top of `td3.updates_per_step` per transition,
+    /// whatever the number of envs (FastTD3's recipe for many envs); 0 (the committed runs)
+    /// for none.
+    #[serde(default)]
+    pub updates_per_vec_step: usize,
+    /// Beyond the paper: each env draws its own exploration noise std uniformly in
+    /// `[low, high]` at the start of each episode ([`crate::rl::noise::EnvNoise`]); leave out
+    /// (the committed runs) for `td3.exploration_noise` in every env.
+    #[serde(default)]
+    pub exploration_noise_range: Option<[f32; 2]>,
 }
 
 impl FlatSettings {
@@ -224,7 +234,7 @@ impl RunConfig {
         anyhow::ensure!((0.0..=1.0).contains(&s.success_threshold), "field `schedule.success_threshold` must be in [0, 1]");
         anyhow::ensure!(self.run.flat.shield_margin.is_none_or(|m| m >= 0.0), "field `flat.shield_margin` must be >= 0");
         anyhow::ensure!(self.run.flat.lidar_range > 0.0, "field `flat.lidar_range` must be > 0");
-        Ok(())
+        crate::rl::noise::EnvNoise::validate_range(self.run.flat.exploration_noise_range, "flat.exploration_noise_range")
     }
 
     /// Every field, as one TOML file that [`RunConfig::load`] reads back.

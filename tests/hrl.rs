@@ -494,3 +494,22 @@ fn updates_per_vec_step_do_not_depend_on_the_number_of_envs() {
     assert_eq!(updates(4), 15);
     assert_eq!(updates(16), 15);
 }
+
+/// The trainer hands `act_known` the L2 sensing it computed for the subgoals that ended: a
+/// row encoded among others or alone is the same latent, so reusing it changes nothing.
+#[test]
+fn l2_sensing_reused_from_the_last_step_is_the_sensing_of_its_row() {
+    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n", "t").unwrap();
+    let agent = untrained_agent(&cfg);
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 6).unwrap();
+    let obs = env.reset(9).unwrap().clone();
+    let rows = [0, 2, 3, 5];
+    let all = agent.l2_sensing(&obs, &rows);
+    let zs = agent.l2_sensing_dim();
+    let mut known = vec![None; 6];
+    known[3] = Some(agent.l2_sensing(&obs, &[3]));
+    known[5] = Some(all[3 * zs..].to_vec());
+    assert_eq!(known[3].as_deref(), Some(&all[2 * zs..3 * zs]), "row 3 alone and among others");
+    assert_eq!(agent.l2_sensing_known(&obs, &rows, &known), all);
+    assert_eq!(agent.l2_sensing_known(&obs, &rows, &[]), all, "nothing known: all computed");
+}

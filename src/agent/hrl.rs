@@ -285,6 +285,11 @@ pub struct LayerSettings {
     pub buffer_size: usize,
     /// Std of the Gaussian exploration noise, fraction of the half-range.
     pub exploration_noise: f32,
+    /// Beyond the paper (FastTD3's many-env exploration): each env draws its own noise std
+    /// uniformly in `[low, high]` (fractions of the half-range) at the start of each episode,
+    /// instead of `exploration_noise` for all; leave out (the committed runs) for one std.
+    #[serde(default)]
+    pub exploration_noise_range: Option<[f32; 2]>,
     /// Share of actions drawn uniformly at random instead.
     pub random_action_probability: f32,
     /// Hindsight transitions stop once the running mean reward per transition of this layer
@@ -354,6 +359,7 @@ impl HrlSettings {
             ensure(l.batch_size.is_none_or(|b| b > 0), &format!("field `hrl.{name}.batch_size` must be >= 1"))?;
             ensure(l.buffer_size > 0, &format!("field `hrl.{name}.buffer_size` must be >= 1"))?;
             ensure(l.exploration_noise >= 0.0, &format!("field `hrl.{name}.exploration_noise` must be >= 0"))?;
+            crate::rl::noise::EnvNoise::validate_range(l.exploration_noise_range, &format!("hrl.{name}.exploration_noise_range"))?;
             ensure((0.0..=1.0).contains(&l.random_action_probability), &format!("field `hrl.{name}.random_action_probability` must be in [0, 1]"))?;
             ensure(l.gamma.is_none_or(|g| (0.0..=1.0).contains(&g)), &format!("field `hrl.{name}.gamma` must be in [0, 1]"))?;
         }
@@ -528,8 +534,9 @@ impl P3 {
 pub trait Explore {
     /// Whether the action `layer` is about to issue is tested.
     fn test(&mut self, layer: Layer) -> bool;
-    /// Perturbs a normalised action of `layer` (not called while a layer above is testing).
-    fn perturb(&mut self, layer: Layer, action: &mut [f32]);
+    /// Perturbs env `env`'s normalised action of `layer` (not called while a layer above is
+    /// testing).
+    fn perturb(&mut self, layer: Layer, env: usize, action: &mut [f32]);
 }
 
 /// No exploration and no tests: the trained hierarchy as it is.
@@ -539,7 +546,7 @@ impl Explore for Deterministic {
     fn test(&mut self, _: Layer) -> bool {
         false
     }
-    fn perturb(&mut self, _: Layer, _: &mut [f32]) {}
+    fn perturb(&mut self, _: Layer, _: usize, _: &mut [f32]) {}
 }
 
 /// What [`HrlAgent::act`] issued in one low-level step, rows in env order.
@@ -647,6 +654,16 @@ impl HrlAgent {
         })
     }
 
+    /// [`Self::l2_sensing`], taking row `i` from `known[i]` where it is there (encoding a
+    /// row alone or among others gives the same latent).
+    pub fn l2_sensing_known(&self, obs: &Observations, rows: &[usize], known: &[Option<Vec<f32>>]) -> Vec<f32> {
+        let cached = |i: usize| known.get(i).and_then(|k| k.as_deref());
+        let missing: Vec<usize> = rows.iter().copied().filter(|&i| cached(i).is_none()).collect();
+        let fresh = self.l2_sensing(obs, &missing);
+        let mut fresh = fresh.chunks_exact(self.l2_sensing_dim());
+        rows.iter().flat_map(|&i| cached(i).unwrap_or_else(|| fresh.next().expect("one fresh row per missing one"))).copied().collect()
+    }
+
     /// L3's observation `[R, observations[2].dim()]` of rows `rows` of `obs`, `layers [N]` and
     /// `memory [N]`; its first `z_far` floats are the far latent, which `p3` sees. A row whose
     /// episode has issued no goal yet starts its memory afresh; with `l3_frontier`, each row's
@@ -674,6 +691,21 @@ impl HrlAgent {
     /// only those rows; the encoders see only those rows' grids), then L1's actions for
     /// every env into `actions`. `memory [N]` is what L3's features keep over an episode.
     pub fn act(&self, layers: &mut [EnvLayers], memory: &mut [EnvMemory], obs: &Observations, explore: &mut dyn Explore, actions: &mut [Action]) -> Issued {
+        self.act_known(layers, memory, obs, explore, actions, &[])
+    }
+
+    /// [`Self::act`], reusing L2's sensing where `known[i]` already holds it for row `i` of
+    /// `obs` (a trainer computed it there for the subgoal that ended in the step that led to
+    /// `obs`); `known` may be shorter than N, or empty.
+    pub fn act_known(
+        &self,
+        layers: &mut [EnvLayers],
+        memory: &mut [EnvMemory],
+        obs: &Observations,
+        explore: &mut dyn Explore,
+        actions: &mut [Action],
+        known: &[Option<Vec<f32>>],
+    ) -> Issued {
         let s = &self.settings;
         let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
         if !out.goal_rows.is_empty() {
@@ -682,7 +714,7 @@ impl HrlAgent {
             self.l3.act(&out.l3_obs, &mut out.l3_action);
             for (k, &i) in out.goal_rows.iter().enumerate() {
                 let a = &mut out.l3_action[k * L3_ACT..(k + 1) * L3_ACT];
-                explore.perturb(Layer::L3, a);
+                explore.perturb(Layer::L3, i, a);
                 let e = &mut layers[i];
                 memory[i].remember_goal(e.episode_motion);
                 // A new goal: fresh budgets, and L2 acts next.
@@ -698,7 +730,7 @@ impl HrlAgent {
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
         if !out.sub_rows.is_empty() {
-            let sensing = self.l2_sensing(obs, &out.sub_rows);
+            let sensing = self.l2_sensing_known(obs, &out.sub_rows, known);
             let zs = self.l2_sensing_dim();
             for (k, &i) in out.sub_rows.iter().enumerate() {
                 out.l2_obs.extend_from_slice(&sensing[k * zs..(k + 1) * zs]);
@@ -710,7 +742,7 @@ impl HrlAgent {
                 let a = &mut out.l2_action[k * L2_ACT..(k + 1) * L2_ACT];
                 let e = &mut layers[i];
                 if !e.goal_testing {
-                    explore.perturb(Layer::L2, a);
+                    explore.perturb(Layer::L2, i, a);
                 }
                 e.subgoal = s.subgoal(a, &self.robot);
                 e.sub_motion = Motion::default();
@@ -723,9 +755,9 @@ impl HrlAgent {
         out.l1_obs = layers.iter().flat_map(|e| s.l1_obs(e.subgoal, e.sub_motion, &self.robot)).collect();
         out.l1_action = vec![0.0; layers.len() * L1_ACT];
         self.l1.act(&out.l1_obs, &mut out.l1_action);
-        for (e, a) in layers.iter().zip(out.l1_action.chunks_exact_mut(L1_ACT)) {
+        for (i, (e, a)) in layers.iter().zip(out.l1_action.chunks_exact_mut(L1_ACT)).enumerate() {
             if !e.sub_testing {
-                explore.perturb(Layer::L1, a);
+                explore.perturb(Layer::L1, i, a);
             }
         }
         to_actions(&out.l1_action, &self.bounds, actions);

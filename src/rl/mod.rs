@@ -4,6 +4,7 @@
 
 pub mod checkpoint;
 pub mod mlp;
+pub mod noise;
 pub mod pendulum;
 pub mod replay;
 pub mod td3;

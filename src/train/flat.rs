@@ -22,6 +22,7 @@ use crate::agent::flat::{ACT_DIM, FlatObserver, action_bounds, to_actions};
 use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::noise::EnvNoise;
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::run::{FLAT_POLICY_FORMAT, RunFolder, encoder_file};
@@ -64,6 +65,8 @@ pub struct FlatTrainer {
     shield: Option<Shield>,
     /// Warm-up actions and exploration noise.
     rng: Pcg64Mcg,
+    /// Exploration noise std per env.
+    noise: EnvNoise,
     pub steps: u64,
     pub episodes: u64,
     pub curriculum: Curriculum,
@@ -100,6 +103,7 @@ impl FlatTrainer {
             observer,
             shield: cfg.run.filter(None).agent_shield(&cfg.sim)?,
             rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
+            noise: EnvNoise::new(t.envs, cfg.run.td3.exploration_noise, cfg.run.flat.exploration_noise_range),
             steps: 0,
             episodes: 0,
             curriculum,
@@ -129,6 +133,7 @@ impl FlatTrainer {
         let latents = self.encoder.encode(&obs.far);
         self.observer.observe(&latents, obs, &mut self.obs);
         self.returns.fill(0.0);
+        self.noise.draw_all(&mut self.rng);
         Ok(())
     }
 
@@ -140,9 +145,11 @@ impl FlatTrainer {
         if self.steps < td3.learning_starts as u64 {
             normalized.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
         } else {
-            let noise = Normal::new(0.0, td3.exploration_noise).expect("validated noise std");
             self.agent.act(&self.obs, &mut normalized);
-            normalized.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
+            for (i, a) in normalized.chunks_exact_mut(ACT_DIM).enumerate() {
+                let noise = Normal::new(0.0, self.noise.std(i)).expect("validated noise std");
+                a.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
+            }
         }
         let mut actions = vec![Action::default(); n];
         to_actions(&normalized, &self.bounds, &mut actions);
@@ -165,6 +172,7 @@ impl FlatTrainer {
                 self.returns[i] = 0.0;
                 self.episodes += 1;
                 moved |= self.curriculum.record(info.success, &self.cfg.run.schedule);
+                self.noise.draw(i, &mut self.rng);
             }
         }
 
@@ -190,7 +198,7 @@ impl FlatTrainer {
         self.window.steps += n as u64;
         if self.steps >= td3.learning_starts as u64 {
             let t_learn = Instant::now();
-            for _ in 0..n * td3.updates_per_step {
+            for _ in 0..n * td3.updates_per_step + self.cfg.run.flat.updates_per_vec_step {
                 let l = self.agent.update(&self.replay);
                 self.window.losses(l.critic, l.actor);
                 self.window.updates += 1;
@@ -247,6 +255,8 @@ impl FlatTrainer {
         load_td3(&checkpoint.reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
         load_replay(&checkpoint.reader, "", &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
         trainer.rng = state.explore_rng;
+        // The resumed session's episodes are new: their noise comes from the run's stream.
+        trainer.noise.draw_all(&mut trainer.rng);
         trainer.steps = state.steps;
         trainer.episodes = state.episodes;
         trainer.curriculum = state.curriculum;

@@ -41,6 +41,7 @@ use crate::agent::features::EnvMemory;
 use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::noise::EnvNoise;
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::run::{RunFile, RunFolder, encoder_file, load_p3};
@@ -302,6 +303,8 @@ struct Explorer<'a> {
     rng: &'a mut Pcg64Mcg,
     settings: &'a HrlSettings,
     warm_up: [bool; 3],
+    /// Each layer's noise std per env.
+    noise: &'a [EnvNoise; 3],
 }
 
 impl Explore for Explorer<'_> {
@@ -309,12 +312,12 @@ impl Explore for Explorer<'_> {
         !self.warm_up[idx(layer)] && self.rng.random::<f32>() < self.settings.test_probability
     }
 
-    fn perturb(&mut self, layer: Layer, action: &mut [f32]) {
+    fn perturb(&mut self, layer: Layer, env: usize, action: &mut [f32]) {
         let l = layer_settings(self.settings, layer);
         if self.warm_up[idx(layer)] || self.rng.random::<f32>() < l.random_action_probability {
             action.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
         } else {
-            let noise = Normal::new(0.0, l.exploration_noise).expect("validated noise std");
+            let noise = Normal::new(0.0, self.noise[idx(layer)].std(env)).expect("validated noise std");
             action.iter_mut().for_each(|x| *x = (*x + noise.sample(self.rng)).clamp(-1.0, 1.0));
         }
     }
@@ -331,6 +334,11 @@ pub struct HrlTrainer {
     spans: Vec<Spans>,
     /// What L3's observation features keep over each env's episode.
     memory: Vec<EnvMemory>,
+    /// L1's, L2's and L3's exploration noise std per env.
+    noise: [EnvNoise; 3],
+    /// L2's sensing of the current observation, where the last step computed it (the envs
+    /// whose subgoal ended there and whose episode goes on): L2 acts on it next.
+    l2_known: Vec<Option<Vec<f32>>>,
     p3: P3Samples,
     /// Exploration, tests and `p3`'s batches.
     rng: Pcg64Mcg,
@@ -397,6 +405,8 @@ impl HrlTrainer {
             layers: vec![EnvLayers::default(); n],
             spans: vec![Spans::default(); n],
             memory: EnvMemory::many(n),
+            noise: [&h.l1, &h.l2, &h.l3].map(|l| EnvNoise::new(n, l.exploration_noise, l.exploration_noise_range)),
+            l2_known: vec![None; n],
             p3: P3Samples {
                 rings: [LatentRing::new(h.p3.buffer_size, zf), LatentRing::new(h.p3.buffer_size, zf)],
                 loss_sum: 0.0,
@@ -427,12 +437,14 @@ impl HrlTrainer {
         self.env.set_curriculum(self.curriculum.bound());
         self.env.reset(seed)?;
         self.layers.fill(EnvLayers::default());
+        self.l2_known.fill(None);
+        self.noise.iter_mut().for_each(|noise| noise.draw_all(&mut self.rng));
         Ok(())
     }
 
     /// One low-level vec step, its transitions and the updates they bought.
     fn vec_step(&mut self) -> Result<()> {
-        let Self { cfg, env, agent, learners, layers, spans, memory, p3, rng, window, steps, episodes, curriculum, .. } = self;
+        let Self { cfg, env, agent, learners, layers, spans, memory, noise, l2_known, p3, rng, window, steps, episodes, curriculum, .. } = self;
         let s = &cfg.run.hrl;
         let robot = &agent.robot;
         let n = env.len();
@@ -444,7 +456,8 @@ impl HrlTrainer {
         let t_encode = Instant::now();
         let mut actions = vec![Default::default(); n];
         let warm_up = learners.each_ref().map(Learner::warming_up);
-        let issued = agent.act(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up }, &mut actions);
+        let issued = agent.act_known(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up, noise }, &mut actions, l2_known);
+        l2_known.fill(None);
         for (k, &i) in issued.goal_rows.iter().enumerate() {
             let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
             spans[i].goal = Pending { obs: obs.to_vec(), action: issued.l3_action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
@@ -559,6 +572,9 @@ impl HrlTrainer {
                 sensing_after: sensing_after.to_vec(),
             };
             learners[1].store_all(stored);
+            if infos[i].is_none() {
+                l2_known[i] = Some(sensing_after.to_vec());
+            }
             let achieved = Subgoal { position: e.sub_motion.translation, velocity: e.subgoal.velocity };
             let rule = GoalRule { threshold: s.subgoal_threshold, bonus: s.prog_bonus };
             let relabelled = hindsight_goals(Layer::L1, &spans[i].under_subgoal, achieved.position, rule, learners[0].hindsight, !a.d1, |m| {
@@ -604,6 +620,7 @@ impl HrlTrainer {
                 *episodes += 1;
                 moved |= curriculum.record(info.success, &cfg.run.schedule);
                 layers[i] = EnvLayers::default();
+                noise.iter_mut().for_each(|noise| noise.draw(i, rng));
             }
         }
         if moved {
@@ -733,6 +750,8 @@ impl HrlTrainer {
             (ring.len, ring.head) = (state.p3_lens[j], state.p3_heads[j]);
         }
         t.rng = state.explore_rng;
+        // The resumed session's episodes are new: their noise comes from the run's stream.
+        t.noise.iter_mut().for_each(|noise| noise.draw_all(&mut t.rng));
         t.steps = state.steps;
         t.episodes = state.episodes;
         t.curriculum = state.curriculum;
