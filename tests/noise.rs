@@ -36,7 +36,8 @@ fn a_range_gives_each_env_its_own_std_redrawn_per_episode() {
 fn a_bad_range_names_its_field_and_file() {
     for (section, field) in [("[hrl.l2]", "hrl.l2.exploration_noise_range"), ("[flat]", "flat.exploration_noise_range")] {
         let text = format!("agent = \"hrl\"\n{section}\nexploration_noise_range = [0.4, 0.1]\n");
-        let err = RunConfig::from_toml_str(&text, "bad.toml").err().expect("a reversed range is an error").to_string();
+        let Err(err) = RunConfig::from_toml_str(&text, "bad.toml") else { panic!("a reversed range is an error") };
+        let err = err.to_string();
         assert!(err.contains(field) && err.contains("bad.toml"), "{err}");
     }
 }
