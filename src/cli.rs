@@ -152,6 +152,10 @@ enum Command {
         /// Threads for the simulator and the learner; defaults to every core.
         #[arg(long)]
         threads: Option<usize>,
+        /// Where the learners run, overriding `train.device`: `cpu` (Burn's flex), `gpu` (Burn's
+        /// wgpu on the GPU sensor's own device, grids kept there) or `auto`.
+        #[arg(long, value_enum)]
+        device: Option<crate::train::device::DeviceKind>,
     },
     /// Records far and near grids from random-walker rollouts, for `train-vae`.
     CollectGrids {
@@ -316,7 +320,7 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{drawn}");
             }
         }
-        Command::Train { config, out, resume, steps, minutes, threads } => {
+        Command::Train { config, out, resume, steps, minutes, threads, device } => {
             if let Some(t) = threads {
                 rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global()?;
             }
@@ -325,7 +329,7 @@ fn run(cli: Cli) -> Result<()> {
                 (None, Some(config), Some(out)) => Start::Fresh { config, out },
                 _ => unreachable!("clap requires --config and --out without --resume"),
             };
-            println!("{}", crate::train::run(start, steps, minutes, &burn::tensor::Device::flex())?);
+            println!("{}", crate::train::run(start, steps, minutes, device)?);
         }
         Command::CollectGrids { config, env, samples, seed, out } => {
             println!("{}", crate::vae::command::collect_grids(config.as_deref(), &env, samples, seed, &out)?);

@@ -121,6 +121,10 @@ pub struct TrainSettings {
     pub checkpoint_every: u64,
     /// Env transitions per row of `metrics.csv`.
     pub log_every: u64,
+    /// Where the learners run: `cpu` (the committed runs), `gpu` or `auto`
+    /// ([`crate::train::device`]); `hrlnav train --device` overrides it.
+    #[serde(default)]
+    pub device: crate::train::device::DeviceKind,
     /// Whether a collision ends a training episode (true: the paper's design). Beyond the
     /// paper, false: it costs `reward.collision` and stops the robot at the wall, the episode
     /// goes on, and the hierarchy's (sub)goal under it ends there. Evaluation always ends on
@@ -199,8 +203,17 @@ pub struct RunConfig {
 impl RunConfig {
     /// The `[train] envs` envs a trainer learns in: the configured sensor backend, grids read
     /// back to the host, collisions ending episodes or not as `[train]` says.
-    pub fn training_env(&self) -> Result<VecEnv> {
-        let mut env = VecEnv::open(&self.sim, self.sim.world.kind, self.run.train.envs, GridReadback::Host)?;
+    /// The training envs for learners on `device`: on a GPU, sensed there with the grids kept
+    /// as device tensors; else on `sim.backend`, read back to the host.
+    pub fn training_env(&self, device: &crate::train::device::TrainDevice) -> Result<VecEnv> {
+        let (kind, n) = (self.sim.world.kind, self.run.train.envs);
+        let mut env = match &device.gpu {
+            Some(ctx) => {
+                let sensor = crate::sim::sensor::gpu::GpuSensor::new(crate::sim::sensor::SensorSpec::from_config(&self.sim)?, ctx.clone(), device.readback())?;
+                VecEnv::new(&self.sim, kind, n, Box::new(sensor))?
+            }
+            None => VecEnv::open(&self.sim, kind, n, GridReadback::Host)?,
+        };
         env.set_collisions_end_episodes(self.run.train.collisions_end_episodes);
         Ok(env)
     }

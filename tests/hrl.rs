@@ -484,7 +484,7 @@ fn updates_per_vec_step_do_not_depend_on_the_number_of_envs() {
         )
         .unwrap();
         let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
-        let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &burn::tensor::Device::flex()).unwrap();
+        let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).unwrap();
         for _ in 0..10 {
             t.step().unwrap();
         }

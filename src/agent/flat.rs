@@ -104,7 +104,7 @@ impl Policy for FlatPolicy {
     }
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
-        let latents = self.encoder.encode(&obs.far);
+        let latents = self.encoder.encode_all(obs);
         self.observer.observe(&latents, obs, &mut self.obs);
         self.normalized.resize(obs.n * ACT_DIM, 0.0);
         self.agent.act(&self.obs, &mut self.normalized);

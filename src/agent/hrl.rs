@@ -568,9 +568,9 @@ pub struct Issued {
 /// Per row of `rows`: its grid of `grids [N, grid_floats]` through `encoder` (the rows
 /// encoded together), then what `write` appends for env `i` given its latent. The layers'
 /// observations are built this way.
-fn latents_then(encoder: &GridEncoder, grids: &[f32], grid_floats: usize, rows: &[usize], mut write: impl FnMut(usize, &[f32], &mut Vec<f32>)) -> Vec<f32> {
+fn latents_then(encoder: &GridEncoder, obs: &Observations, rows: &[usize], mut write: impl FnMut(usize, &[f32], &mut Vec<f32>)) -> Vec<f32> {
     let z = encoder.latent();
-    let latents = if rows.is_empty() { Vec::new() } else { encoder.encode(&gather(grids, grid_floats, rows)) };
+    let latents = encoder.encode_rows(obs, rows);
     let mut out = Vec::with_capacity(latents.len());
     for (k, &i) in rows.iter().enumerate() {
         write(i, &latents[k * z..(k + 1) * z], &mut out);
@@ -648,7 +648,7 @@ impl HrlAgent {
 
     /// L2's sensing `[R, l2_sensing_dim]` of rows `rows` of `obs`.
     pub fn l2_sensing(&self, obs: &Observations, rows: &[usize]) -> Vec<f32> {
-        latents_then(&self.near, &obs.near, obs.near_floats, rows, |i, latent, out| {
+        latents_then(&self.near, obs, rows, |i, latent, out| {
             let scan = i * obs.beams..(i + 1) * obs.beams;
             self.observations[1].write(&mut Row { latent, ranges: &obs.ranges[scan.clone()], hits: &obs.hits[scan], ..Row::default() }, out);
         })
@@ -669,7 +669,7 @@ impl HrlAgent {
     /// episode has issued no goal yet starts its memory afresh; with `l3_frontier`, each row's
     /// scan joins its map.
     pub fn l3_obs(&self, obs: &Observations, layers: &[EnvLayers], memory: &mut [EnvMemory], rows: &[usize]) -> Vec<f32> {
-        latents_then(&self.far, &obs.far, obs.far_floats, rows, |i, latent, out| {
+        latents_then(&self.far, obs, rows, |i, latent, out| {
             if layers[i].goals_issued == 0 {
                 memory[i].reset();
             }
@@ -878,13 +878,13 @@ impl Policy for HrlPolicy {
         // p3 on every observation: the final one of ended episodes (reached = success), the
         // current one of the others (not reached: reaching ends an episode).
         let running: Vec<usize> = (0..self.layers.len()).filter(|&i| out.info[i].is_none()).collect();
-        let fired = self.agent.p3.fires(&self.agent.far.encode(&gather(&out.obs.far, out.obs.far_floats, &running)));
+        let fired = self.agent.p3.fires(&self.agent.far.encode_rows(out.obs, &running));
         for (&i, &f) in running.iter().zip(&fired) {
             self.p3_counts.add(f, false);
             self.fired_early[i] |= f;
         }
         let fin = out.final_obs;
-        let fired_final = self.agent.p3.fires(&self.agent.far.encode(&fin.obs.far));
+        let fired_final = self.agent.p3.fires(&self.agent.far.encode_all(&fin.obs));
         for (k, &i) in fin.env.iter().enumerate() {
             let success = out.info[i].expect("a final observation belongs to an ended episode").success;
             self.p3_counts.add(fired_final[k], success);

@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 use super::robot::{self, Action, RobotParams, RobotState};
 use super::sensor::gpu::GridReadback;
-use super::sensor::{Observations, Rows, SensorBackend, SensorSpec, SensorTiming, open_backend};
+use super::sensor::{DeviceGrids, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, open_backend};
 use crate::config::{Config, CurriculumConfig, RewardConfig, WorldKind};
 use crate::world::{World, WorldParams, geodesic};
 
@@ -57,6 +57,9 @@ pub struct FinalObservations {
     pub obs: Observations,
     /// The robot's final state in each of those envs.
     pub states: Vec<RobotState>,
+    /// Every env's grids before the autoreset (the grids of [`StepOutput::next_obs`]), when
+    /// the sensor keeps grids on a device; `obs.device` holds those envs' rows of it.
+    pub next_device: Option<DeviceGrids>,
 }
 
 /// Cumulative wall time per phase of `step`.
@@ -116,6 +119,7 @@ impl<'a> StepOutput<'a> {
         for (k, &i) in self.final_obs.env.iter().enumerate() {
             next.copy_row(i, &self.final_obs.obs, k);
         }
+        next.device = self.final_obs.next_device.clone();
         Cow::Owned(next)
     }
 
@@ -201,7 +205,7 @@ impl VecEnv {
             states: vec![RobotState::default(); n],
             episodes: vec![EpisodeState::default(); n],
             obs: Observations::new(n, &spec),
-            final_obs: FinalObservations { env: Vec::new(), obs: Observations::new(0, &spec), states: Vec::new() },
+            final_obs: FinalObservations { env: Vec::new(), obs: Observations::new(0, &spec), states: Vec::new(), next_device: None },
             reward: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],
@@ -377,6 +381,9 @@ impl VecEnv {
             self.final_obs.obs.copy_row(k, &self.obs, i);
             self.final_obs.states.push(self.states[i]);
         }
+        // Re-sensing the new episodes replaces `obs.device`; the tensors kept here are copies.
+        self.final_obs.next_device = self.obs.device.clone();
+        self.final_obs.obs.device = self.obs.device.as_ref().filter(|_| !self.final_obs.env.is_empty()).map(|d| d.select(&self.final_obs.env));
         if !self.final_obs.env.is_empty() {
             let (params, for_failures) = (&self.world_params, self.geodesic_for_failures);
             (

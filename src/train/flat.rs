@@ -11,12 +11,12 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
+use super::device::TrainDevice;
 use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, write_run_files};
 use crate::agent::flat::{ACT_DIM, FlatObserver, action_bounds, to_actions};
 use crate::agent::shield::Shield;
@@ -84,18 +84,18 @@ pub struct FlatTrainer {
 
 impl FlatTrainer {
     /// A fresh run with the far encoder in `encoder_weights` (a weights file's bytes), on
-    /// `device` (plain; `Device::flex()`).
-    pub fn new(cfg: RunConfig, encoder_weights: Vec<u8>, device: &Device) -> Result<Self> {
+    /// `device`.
+    pub fn new(cfg: RunConfig, encoder_weights: Vec<u8>, device: &TrainDevice) -> Result<Self> {
         Self::start(cfg, encoder_weights, device, 0)
     }
 
-    fn start(cfg: RunConfig, encoder_weights: Vec<u8>, device: &Device, resumes: u64) -> Result<Self> {
-        let encoder = cfg.encoder(&encoder_weights, GridKind::Far, device)?;
+    fn start(cfg: RunConfig, encoder_weights: Vec<u8>, device: &TrainDevice, resumes: u64) -> Result<Self> {
+        let encoder = cfg.encoder(&encoder_weights, GridKind::Far, &device.burn)?;
         let t = &cfg.run.train;
-        let env = cfg.training_env()?;
+        let env = cfg.training_env(device)?;
         let observer = cfg.run.flat.observer(&cfg.sim)?;
         let obs_dim = observer.dim(encoder.latent());
-        let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, device, t.seed.wrapping_add(SEED_STRIDE));
+        let agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, &device.burn, t.seed.wrapping_add(SEED_STRIDE));
         let curriculum = Curriculum::new(&cfg.run.schedule);
         let mut trainer = Self {
             replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
@@ -130,7 +130,7 @@ impl FlatTrainer {
         let seed = self.cfg.run.train.seed.wrapping_add(self.resumes * RESUME_STRIDE);
         self.env.set_curriculum(self.curriculum.bound());
         let obs = self.env.reset(seed)?;
-        let latents = self.encoder.encode(&obs.far);
+        let latents = self.encoder.encode_all(obs);
         self.observer.observe(&latents, obs, &mut self.obs);
         self.returns.fill(0.0);
         self.noise.draw_all(&mut self.rng);
@@ -179,13 +179,13 @@ impl FlatTrainer {
         // Next observations; a finished env's transition ends in its final observation.
         let t_encode = Instant::now();
         let mut next = Vec::new();
-        self.observer.observe(&self.encoder.encode(&out.obs.far), out.obs, &mut next);
+        self.observer.observe(&self.encoder.encode_all(out.obs), out.obs, &mut next);
         let fin = out.final_obs;
         let next_for_replay = if fin.env.is_empty() {
             next.clone()
         } else {
             let mut last = Vec::new();
-            self.observer.observe(&self.encoder.encode(&fin.obs.far), &fin.obs, &mut last);
+            self.observer.observe(&self.encoder.encode_all(&fin.obs), &fin.obs, &mut last);
             out.splice_final(&next, &last)
         };
         self.window.encode_s += t_encode.elapsed().as_secs_f64();
@@ -246,9 +246,9 @@ impl FlatTrainer {
 
     /// Continues the opened run folder `run`: its config, encoder and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
-    pub fn resume(run: RunFolder, device: &Device) -> Result<Self> {
+    pub fn resume(run: RunFolder, device: &TrainDevice) -> Result<Self> {
         let checkpoint = run.checkpoint(FORMAT)?;
-        let encoder = run.encoder(GridKind::Far, device)?;
+        let encoder = run.encoder(GridKind::Far, &device.burn)?;
         let state: State = checkpoint.state()?;
         let mut trainer = Self::start(run.cfg, encoder, device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", checkpoint.path.display());

@@ -29,16 +29,16 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use burn::store::burn_pack::Tensor as PackTensor;
 use burn::store::{BurnpackStore, ModuleSnapshot};
-use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
+use super::device::TrainDevice;
 use super::hac::{self, GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, span_transitions};
 use super::{CsvRow, Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, write_run_files};
 use crate::agent::features::EnvMemory;
-use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, gather, r_act, r_prog};
+use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::noise::EnvNoise;
@@ -386,14 +386,14 @@ fn layer_agent(agent: &mut HrlAgent, layer: Layer) -> &mut Td3 {
 
 impl HrlTrainer {
     /// A fresh run with the far and near encoders' weights files' bytes, on `device`.
-    pub fn new(cfg: RunConfig, far: Vec<u8>, near: Vec<u8>, device: &Device) -> Result<Self> {
+    pub fn new(cfg: RunConfig, far: Vec<u8>, near: Vec<u8>, device: &TrainDevice) -> Result<Self> {
         Self::start(cfg, [far, near], device, 0)
     }
 
-    fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &Device, resumes: u64) -> Result<Self> {
+    fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &TrainDevice, resumes: u64) -> Result<Self> {
         let t = &cfg.run.train;
-        let agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], device, t.seed.wrapping_add(SEED_STRIDE))?;
-        let env = cfg.training_env()?;
+        let agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], &device.burn, t.seed.wrapping_add(SEED_STRIDE))?;
+        let env = cfg.training_env(device)?;
         let h = &cfg.run.hrl;
         agent.validate_sensor(env.obs().beams)?;
         let zf = agent.far.latent();
@@ -484,14 +484,13 @@ impl HrlTrainer {
         let ended: Vec<bool> = infos.iter().map(|i| i.is_some()).collect();
         // Next observations: the final ones for ended episodes.
         let next = out.next_obs();
-        let ff = out.obs.far_floats;
 
         // p3's "not reached" samples from random running envs' current observations.
         let running: Vec<usize> = (0..n).filter(|&i| !ended[i]).collect();
         if !running.is_empty() && s.p3.negatives_per_step > 0 {
             let t_encode = Instant::now();
             let rows: Vec<usize> = (0..s.p3.negatives_per_step).map(|_| running[rng.random_range(0..running.len())]).collect();
-            let latents = agent.far.encode(&gather(&out.obs.far, ff, &rows));
+            let latents = agent.far.encode_rows(out.obs, &rows);
             for latent in latents.chunks_exact(zf) {
                 p3.add(&agent.p3, latent, false);
             }
@@ -722,10 +721,10 @@ impl HrlTrainer {
 
     /// Continues the opened run folder `run`: its config, encoders and checkpoint; the envs start new
     /// episodes (those in progress at the checkpoint are lost with the steps after it).
-    pub fn resume(run: RunFolder, device: &Device) -> Result<Self> {
+    pub fn resume(run: RunFolder, device: &TrainDevice) -> Result<Self> {
         let checkpoint = run.checkpoint(FORMAT)?;
-        let far = run.encoder(GridKind::Far, device)?;
-        let near = run.encoder(GridKind::Near, device)?;
+        let far = run.encoder(GridKind::Far, &device.burn)?;
+        let near = run.encoder(GridKind::Near, &device.burn)?;
         let state: State = checkpoint.state()?;
         let RunFile { reader, path } = checkpoint;
         let mut t = Self::start(run.cfg, [far, near], device, state.resumes + 1)?;

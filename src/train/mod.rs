@@ -2,6 +2,7 @@
 //! the training loop, shared by the flat agent ([`flat`]) and the hierarchy ([`hrl`]). The run
 //! config and the run folder's layout are [`crate::run`]'s.
 
+pub mod device;
 pub mod flat;
 pub mod hac;
 pub mod hrl;
@@ -11,7 +12,6 @@ use std::collections::VecDeque;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::config::CurriculumConfig;
@@ -20,6 +20,7 @@ pub use crate::run::{AgentKind, CurriculumSchedule, FlatSettings, RunConfig, Run
 use crate::run::{CHECKPOINT_FILE, POLICY_FILE, RunFolder};
 use crate::sim::EpisodeInfo;
 use crate::vae::GridKind;
+use device::{DeviceKind, TrainDevice};
 use flat::FlatTrainer;
 use hrl::HrlTrainer;
 use stop::{Budget, StopReason, StopRecord};
@@ -33,30 +34,38 @@ pub enum Start<'a> {
     Resume(&'a Path),
 }
 
-/// `hrlnav train`: trains the run `start` names on `device` to `steps` env transitions (the
-/// run's `train.steps` if `None`, also when resuming), or until `minutes` of wall time or a
-/// signal stop it at a checkpoint, with a progress bar, writing every run file as it goes;
-/// fresh runs get the shipped encoders.
-pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: &Device) -> Result<Trained> {
+/// `hrlnav train`: trains the run `start` names to `steps` env transitions (the run's
+/// `train.steps` if `None`, also when resuming), or until `minutes` of wall time or a signal
+/// stop it at a checkpoint, with a progress bar, writing every run file as it goes; fresh
+/// runs get the shipped encoders. The learners run on `device` (the run's `train.device` if
+/// `None`), which the run's config.toml then records.
+pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: Option<DeviceKind>) -> Result<Trained> {
     let budget = Budget::new(minutes)?;
     stop::stop_on_signals()?;
     let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
+    let open = |cfg: &mut RunConfig| -> Result<TrainDevice> {
+        let device = TrainDevice::open(device.unwrap_or(cfg.run.train.device))?;
+        cfg.run.train.device = device.kind();
+        Ok(device)
+    };
     match start {
         Start::Resume(dir) => {
-            let run = RunFolder::open(dir)?;
+            let mut run = RunFolder::open(dir)?;
+            let device = open(&mut run.cfg)?;
             match run.cfg.run.agent {
-                AgentKind::Flat => train_with_progress(FlatTrainer::resume(run, device)?, dir, steps, &budget),
-                AgentKind::Hrl => train_with_progress(HrlTrainer::resume(run, device)?, dir, steps, &budget),
+                AgentKind::Flat => train_with_progress(FlatTrainer::resume(run, &device)?, dir, steps, &budget),
+                AgentKind::Hrl => train_with_progress(HrlTrainer::resume(run, &device)?, dir, steps, &budget),
             }
         }
         Start::Fresh { config, out } => {
             anyhow::ensure!(!out.join(CHECKPOINT_FILE).exists(), "{} already holds a run; continue it with --resume {}", out.display(), out.display());
-            let cfg = RunConfig::load(config)?;
+            let mut cfg = RunConfig::load(config)?;
+            let device = open(&mut cfg)?;
             match cfg.run.agent {
-                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), device)?, out, steps, &budget),
+                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), &device)?, out, steps, &budget),
                 AgentKind::Hrl => {
                     let near = crate::vae::shipped_weights(GridKind::Near).to_vec();
-                    train_with_progress(HrlTrainer::new(cfg, far(), near, device)?, out, steps, &budget)
+                    train_with_progress(HrlTrainer::new(cfg, far(), near, &device)?, out, steps, &budget)
                 }
             }
         }

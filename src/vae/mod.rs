@@ -459,4 +459,35 @@ impl GridEncoder {
     pub fn encode_tensor(&self, grids: Tensor<4>) -> Tensor<2> {
         self.vae.encode(grids)
     }
+
+    /// The latents `[R, z]` of rows `rows` of `obs`'s grids of this encoder's kind: gathered
+    /// and encoded on the device where the grids live there (only the latents come back),
+    /// gathered on the host otherwise.
+    pub fn encode_rows(&self, obs: &crate::sim::sensor::Observations, rows: &[usize]) -> Vec<f32> {
+        if rows.is_empty() {
+            return Vec::new();
+        }
+        if let Some(device) = &obs.device {
+            let grids = device.select(rows);
+            let x = match self.grid {
+                GridKind::Far => grids.far,
+                GridKind::Near => grids.near,
+            };
+            return self.encode_tensor(x).into_data().try_into_vec::<f32>().expect("f32 latents");
+        }
+        let (grids, width) = match self.grid {
+            GridKind::Far => (&obs.far, obs.far_floats),
+            GridKind::Near => (&obs.near, obs.near_floats),
+        };
+        self.encode(&crate::agent::hrl::gather(grids, width, rows))
+    }
+
+    /// The latents `[N, z]` of every row of `obs`.
+    pub fn encode_all(&self, obs: &crate::sim::sensor::Observations) -> Vec<f32> {
+        match (&obs.device, self.grid) {
+            (Some(_), _) => self.encode_rows(obs, &(0..obs.n).collect::<Vec<_>>()),
+            (None, GridKind::Far) => self.encode(&obs.far),
+            (None, GridKind::Near) => self.encode(&obs.near),
+        }
+    }
 }

@@ -20,7 +20,7 @@ use anyhow::{Result, bail, ensure};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use super::{GridTable, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, heading};
+use super::{DeviceGrids, GridTable, Observations, Rows, SensorBackend, SensorSpec, SensorTiming, heading};
 use crate::gpu::{AdapterReport, GpuContext};
 use crate::sim::robot::RobotState;
 use crate::world::World;
@@ -100,6 +100,21 @@ pub enum GridReadback {
     /// Nothing is read back: scans and grids stay in device buffers for a learner on the
     /// same device ([`GpuSensor::grid_tensors`]); `Observations` keep their old contents.
     Device,
+    /// Scans are read back (the agents' lidar features and the safety filter are host code,
+    /// `[N, B]` is small); the grids stay on the device and reach `Observations::device` as
+    /// Burn tensors on the shared device, one device-side copy per sense.
+    Scans,
+}
+
+impl GridReadback {
+    /// How many of the four outputs (ranges, hits, far, near) go through the host.
+    fn outputs_read(self) -> usize {
+        match self {
+            GridReadback::Host => 4,
+            GridReadback::Scans => 2,
+            GridReadback::Device => 0,
+        }
+    }
 }
 
 /// Device buffers sized for one batch of `n` envs.
@@ -241,10 +256,11 @@ impl GpuSensor {
         let hits = storage("hit classes", sizes[2].1, output);
         let far = storage("far grids", sizes[3].1, output);
         let near = storage("near grids", sizes[4].1, output);
-        let staging = (self.readback == GridReadback::Host).then(|| {
+        let staging = (self.readback.outputs_read() > 0).then(|| {
+            let grids = if self.readback == GridReadback::Host { sizes[3].1 + sizes[4].1 } else { 0 };
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("observation readback"),
-                size: sizes[2].1 * 2 + sizes[3].1 + sizes[4].1,
+                size: sizes[2].1 * 2 + grids,
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             })
@@ -300,10 +316,12 @@ impl GpuSensor {
         Ok(())
     }
 
-    /// Copies the sensed rows' outputs into `obs` through the staging buffer.
+    /// Copies the sensed rows' outputs into `obs` through the staging buffer: all four, or
+    /// only the scans ([`GridReadback::outputs_read`]).
     fn read_back(&self, batch: &Batch, staging: &wgpu::Buffer, obs: &mut Observations) -> Result<()> {
         let n = batch.n as u64;
         let m = self.row_list.len();
+        let read = self.readback.outputs_read();
         let widths = [obs.beams, obs.beams, obs.far_floats, obs.near_floats].map(|w| w as u64 * 4);
         let sources = [&batch.ranges, &batch.hits, &batch.far, &batch.near];
         let mut offsets = [0u64; 4];
@@ -311,7 +329,7 @@ impl GpuSensor {
             offsets[k] = offsets[k - 1] + n * widths[k - 1];
         }
         let mut encoder = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
-        for ((src, width), offset) in sources.iter().zip(widths).zip(offsets) {
+        for ((src, width), offset) in sources.iter().zip(widths).zip(offsets).take(read) {
             if m == batch.n {
                 encoder.copy_buffer_to_buffer(src, 0, staging, offset, n * width);
             } else {
@@ -321,7 +339,7 @@ impl GpuSensor {
             }
         }
         self.ctx.queue.submit([encoder.finish()]);
-        let used = offsets[3] + n * widths[3];
+        let used = offsets[read - 1] + n * widths[read - 1];
         let slice = staging.slice(..used);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -334,15 +352,20 @@ impl GpuSensor {
             let block = |b: usize| &view[offsets[b] as usize..(offsets[b] + n * widths[b]) as usize];
             let ranges: &[f32] = bytemuck::cast_slice(block(0));
             let hits: &[u32] = bytemuck::cast_slice(block(1));
-            let far: &[f32] = bytemuck::cast_slice(block(2));
-            let near: &[f32] = bytemuck::cast_slice(block(3));
             let (b, f, nr) = (obs.beams, obs.far_floats, obs.near_floats);
             for (k, &env) in self.row_list.iter().enumerate() {
                 let env = env as usize;
                 obs.ranges[env * b..(env + 1) * b].copy_from_slice(&ranges[k * b..(k + 1) * b]);
                 obs.hits[env * b..(env + 1) * b].copy_from_slice(&hits[k * b..(k + 1) * b]);
-                obs.far[env * f..(env + 1) * f].copy_from_slice(&far[k * f..(k + 1) * f]);
-                obs.near[env * nr..(env + 1) * nr].copy_from_slice(&near[k * nr..(k + 1) * nr]);
+            }
+            if read == 4 {
+                let far: &[f32] = bytemuck::cast_slice(block(2));
+                let near: &[f32] = bytemuck::cast_slice(block(3));
+                for (k, &env) in self.row_list.iter().enumerate() {
+                    let env = env as usize;
+                    obs.far[env * f..(env + 1) * f].copy_from_slice(&far[k * f..(k + 1) * f]);
+                    obs.near[env * nr..(env + 1) * nr].copy_from_slice(&near[k * nr..(k + 1) * nr]);
+                }
             }
         }
         staging.unmap();
@@ -411,6 +434,10 @@ impl SensorBackend for GpuSensor {
             }
             None => Duration::ZERO,
         };
+        if self.readback == GridReadback::Scans {
+            let (far, near) = self.grid_tensors()?;
+            obs.device = Some(DeviceGrids { far, near });
+        }
         Ok(SensorTiming { raycast: t1 - t0, grids: t2 - t1, readback })
     }
 

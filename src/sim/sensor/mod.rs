@@ -215,6 +215,26 @@ pub struct Observations {
     pub velocity: Vec<f32>,
     /// `[N, 3]`: pose change over the last step in the previous robot frame (dx, dy, dθ).
     pub odometry: Vec<f32>,
+    /// The grids as Burn tensors on the learner's device, when the sensor keeps them there
+    /// ([`gpu::GridReadback::Scans`]); `far` and `near` above are then not kept up to date.
+    pub device: Option<DeviceGrids>,
+}
+
+/// Far and near grids `[N, 2, H, W]` of N envs, on a Burn device.
+#[derive(Debug, Clone)]
+pub struct DeviceGrids {
+    pub far: burn::Tensor<4>,
+    pub near: burn::Tensor<4>,
+}
+
+impl DeviceGrids {
+    /// Rows `rows` of both, in that order (a gather on the device).
+    pub fn select(&self, rows: &[usize]) -> DeviceGrids {
+        let device = self.far.device();
+        let index =
+            burn::Tensor::<1, burn::tensor::Int>::from_data(burn::tensor::TensorData::new(rows.iter().map(|&i| i as i64).collect(), [rows.len()]), &device);
+        DeviceGrids { far: self.far.clone().select(0, index.clone()), near: self.near.clone().select(0, index) }
+    }
 }
 
 impl Observations {
@@ -245,10 +265,12 @@ impl Observations {
         let mut o = Observations { beams: self.beams, far_floats: self.far_floats, near_floats: self.near_floats, ..Default::default() };
         o.resize(1);
         o.copy_row(0, self, k);
+        o.device = self.device.as_ref().map(|d| d.select(&[k]));
         o
     }
 
-    /// Copies row `src_row` of `src` into row `dst_row` of `self`.
+    /// Copies row `src_row` of `src` into row `dst_row` of `self` (the host parts: device
+    /// grids are gathered with [`DeviceGrids::select`]).
     pub fn copy_row(&mut self, dst_row: usize, src: &Observations, src_row: usize) {
         fn row<T: Copy>(dst: &mut [T], src: &[T], width: usize, d: usize, s: usize) {
             dst[d * width..(d + 1) * width].copy_from_slice(&src[s * width..(s + 1) * width]);
