@@ -116,11 +116,7 @@ pub fn run(env: &mut VecEnv, env_name: &str, steps: usize, seed: u64, host_obser
         episodes += env.step(&actions)?.final_obs.env.len();
         if let Some(e) = encoder {
             let t = Instant::now();
-            let obs = env.obs();
-            std::hint::black_box(e.encode(match e.grid {
-                GridKind::Far => &obs.far,
-                GridKind::Near => &obs.near,
-            }));
+            std::hint::black_box(e.encode_all(env.obs()));
             encode += t.elapsed();
         }
     }

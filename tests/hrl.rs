@@ -7,7 +7,7 @@ mod common;
 
 use glam::Vec2;
 use hrlnav::agent::features::EnvMemory;
-use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
+use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Known, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
 use hrlnav::agent::{lidar_sectors, target_sectors};
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::robot::RobotParams;
@@ -495,21 +495,44 @@ fn updates_per_vec_step_do_not_depend_on_the_number_of_envs() {
     assert_eq!(updates(16), 15);
 }
 
-/// The trainer hands `act_known` the L2 sensing it computed for the subgoals that ended: a
-/// row encoded among others or alone is the same latent, so reusing it changes nothing.
+/// The trainer hands `act_known` the L2 sensing and L3 observations it computed for the
+/// (sub)goals that ended: acting on them issues exactly what computing them afresh issues, and
+/// leaves the frontier maps as they were.
 #[test]
-fn l2_sensing_reused_from_the_last_step_is_the_sensing_of_its_row() {
-    let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\n", "t").unwrap();
+fn rows_reused_from_the_last_step_act_as_rows_computed_afresh() {
+    let text = "agent = \"hrl\"\n[world]\nkind = \"mazes\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\nl3_trail = 4\nl3_frontier = true\n";
+    let cfg = RunConfig::from_toml_str(text, "t").unwrap();
     let agent = untrained_agent(&cfg);
-    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 6).unwrap();
+    let n = 6;
+    let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Mazes, n).unwrap();
     let obs = env.reset(9).unwrap().clone();
-    let rows = [0, 2, 3, 5];
-    let all = agent.l2_sensing(&obs, &rows);
-    let zs = agent.l2_sensing_dim();
-    let mut known = vec![None; 6];
-    known[3] = Some(agent.l2_sensing(&obs, &[3]));
-    known[5] = Some(all[3 * zs..].to_vec());
-    assert_eq!(known[3].as_deref(), Some(&all[2 * zs..3 * zs]), "row 3 alone and among others");
-    assert_eq!(agent.l2_sensing_known(&obs, &rows, &known), all);
-    assert_eq!(agent.l2_sensing_known(&obs, &rows, &[]), all, "nothing known: all computed");
+    // Every env mid-episode (a goal issued before), needing a goal and a subgoal.
+    let fresh_layers = vec![EnvLayers { goals_issued: 1, need_goal: true, need_sub: true, ..EnvLayers::default() }; n];
+    let mut memory = EnvMemory::many(n);
+    let (rows2, rows3): (Vec<usize>, Vec<usize>) = ((0..n).collect(), (0..n).collect());
+    // What the trainer computed for some rows in the step before: encoded among other rows.
+    let l2 = agent.l2_sensing(&obs, &rows2);
+    let l3 = agent.l3_obs(&obs, &fresh_layers, &mut memory, &rows3);
+    let (z2, z3) = (agent.l2_sensing_dim(), agent.observations[2].dim());
+    let mut known = Known::new(n);
+    for i in [1, 3, 4] {
+        known.l2[i] = Some(l2[i * z2..(i + 1) * z2].to_vec());
+        known.l3[i] = Some(l3[i * z3..(i + 1) * z3].to_vec());
+    }
+    let act = |known: &Known, memory: &mut Vec<EnvMemory>| {
+        let mut layers = fresh_layers.clone();
+        let mut actions = vec![Action::default(); n];
+        let issued = agent.act_known(&mut layers, memory, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions, known);
+        (issued.l3_obs, issued.l2_obs, issued.l3_action, actions.iter().map(|a| (a.v, a.omega)).collect::<Vec<_>>(), layers)
+    };
+    // The same memory as after the trainer's step, built again (the computation is deterministic).
+    let mut again = EnvMemory::many(n);
+    agent.l3_obs(&obs, &fresh_layers, &mut again, &rows3);
+    let reused = act(&known, &mut memory);
+    let afresh = act(&Known::default(), &mut again);
+    assert_eq!(reused.0, afresh.0, "L3's observations");
+    assert_eq!(reused.1, afresh.1, "L2's observations");
+    assert_eq!((&reused.2, &reused.3), (&afresh.2, &afresh.3), "the goals and commands");
+    // Both memories now give the same observations: the maps and trails agree.
+    assert_eq!(agent.l3_obs(&obs, &reused.4, &mut memory, &rows3), agent.l3_obs(&obs, &afresh.4, &mut again, &rows3));
 }

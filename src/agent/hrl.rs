@@ -578,6 +578,40 @@ fn latents_then(encoder: &GridEncoder, obs: &Observations, rows: &[usize], mut w
     out
 }
 
+/// What a trainer already computed from the observation [`HrlAgent::act_known`] acts on,
+/// `[N]`: L2's sensing and L3's observation of the envs whose subgoal or goal ended in the step
+/// that led there while their episode goes on (the row is the same, and computing it again
+/// gives the same floats: [`GridEncoder::encode_tensor`] makes a latent independent of the
+/// rows encoded beside it, and a scan joins the frontier map once however often it is
+/// inserted). Reusing them encodes each grid, and plans each frontier path, once. Empty
+/// vectors: nothing known.
+#[derive(Debug, Clone, Default)]
+pub struct Known {
+    pub l2: Vec<Option<Vec<f32>>>,
+    pub l3: Vec<Option<Vec<f32>>>,
+}
+
+impl Known {
+    pub fn new(n: usize) -> Self {
+        Self { l2: vec![None; n], l3: vec![None; n] }
+    }
+
+    pub fn clear(&mut self) {
+        self.l2.fill(None);
+        self.l3.fill(None);
+    }
+}
+
+/// Rows `rows` (`[R, width]`), each from `known[i]` where it is there, the others from one
+/// call of `compute` over only those.
+fn reuse(rows: &[usize], known: &[Option<Vec<f32>>], width: usize, compute: impl FnOnce(&[usize]) -> Vec<f32>) -> Vec<f32> {
+    let cached = |i: usize| known.get(i).and_then(|k| k.as_deref());
+    let missing: Vec<usize> = rows.iter().copied().filter(|&i| cached(i).is_none()).collect();
+    let fresh = if missing.is_empty() { Vec::new() } else { compute(&missing) };
+    let mut fresh = fresh.chunks_exact(width);
+    rows.iter().flat_map(|&i| cached(i).unwrap_or_else(|| fresh.next().expect("one fresh row per missing one"))).copied().collect()
+}
+
 /// The three TD3 learners, the two frozen encoders and `p3`.
 pub struct HrlAgent {
     pub settings: HrlSettings,
@@ -654,16 +688,6 @@ impl HrlAgent {
         })
     }
 
-    /// [`Self::l2_sensing`], taking row `i` from `known[i]` where it is there (encoding a
-    /// row alone or among others gives the same latent).
-    pub fn l2_sensing_known(&self, obs: &Observations, rows: &[usize], known: &[Option<Vec<f32>>]) -> Vec<f32> {
-        let cached = |i: usize| known.get(i).and_then(|k| k.as_deref());
-        let missing: Vec<usize> = rows.iter().copied().filter(|&i| cached(i).is_none()).collect();
-        let fresh = self.l2_sensing(obs, &missing);
-        let mut fresh = fresh.chunks_exact(self.l2_sensing_dim());
-        rows.iter().flat_map(|&i| cached(i).unwrap_or_else(|| fresh.next().expect("one fresh row per missing one"))).copied().collect()
-    }
-
     /// L3's observation `[R, observations[2].dim()]` of rows `rows` of `obs`, `layers [N]` and
     /// `memory [N]`; its first `z_far` floats are the far latent, which `p3` sees. A row whose
     /// episode has issued no goal yet starts its memory afresh; with `l3_frontier`, each row's
@@ -691,12 +715,11 @@ impl HrlAgent {
     /// only those rows; the encoders see only those rows' grids), then L1's actions for
     /// every env into `actions`. `memory [N]` is what L3's features keep over an episode.
     pub fn act(&self, layers: &mut [EnvLayers], memory: &mut [EnvMemory], obs: &Observations, explore: &mut dyn Explore, actions: &mut [Action]) -> Issued {
-        self.act_known(layers, memory, obs, explore, actions, &[])
+        self.act_known(layers, memory, obs, explore, actions, &Known::default())
     }
 
-    /// [`Self::act`], reusing L2's sensing where `known[i]` already holds it for row `i` of
-    /// `obs` (a trainer computed it there for the subgoal that ended in the step that led to
-    /// `obs`); `known` may be shorter than N, or empty.
+    /// [`Self::act`], taking L2's sensing and L3's observation of a row from `known` where a
+    /// trainer already computed them from `obs`.
     pub fn act_known(
         &self,
         layers: &mut [EnvLayers],
@@ -704,12 +727,12 @@ impl HrlAgent {
         obs: &Observations,
         explore: &mut dyn Explore,
         actions: &mut [Action],
-        known: &[Option<Vec<f32>>],
+        known: &Known,
     ) -> Issued {
         let s = &self.settings;
         let mut out = Issued { goal_rows: (0..layers.len()).filter(|&i| layers[i].need_goal).collect(), ..Default::default() };
         if !out.goal_rows.is_empty() {
-            out.l3_obs = self.l3_obs(obs, layers, memory, &out.goal_rows);
+            out.l3_obs = reuse(&out.goal_rows, &known.l3, self.observations[2].dim(), |rows| self.l3_obs(obs, layers, memory, rows));
             out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
             self.l3.act(&out.l3_obs, &mut out.l3_action);
             for (k, &i) in out.goal_rows.iter().enumerate() {
@@ -730,7 +753,7 @@ impl HrlAgent {
         }
         out.sub_rows = (0..layers.len()).filter(|&i| layers[i].need_sub).collect();
         if !out.sub_rows.is_empty() {
-            let sensing = self.l2_sensing_known(obs, &out.sub_rows, known);
+            let sensing = reuse(&out.sub_rows, &known.l2, self.l2_sensing_dim(), |rows| self.l2_sensing(obs, rows));
             let zs = self.l2_sensing_dim();
             for (k, &i) in out.sub_rows.iter().enumerate() {
                 out.l2_obs.extend_from_slice(&sensing[k * zs..(k + 1) * zs]);

@@ -187,6 +187,7 @@ impl VecEnv {
     pub fn new(cfg: &Config, kind: WorldKind, n: usize, sensor: Box<dyn SensorBackend>) -> Result<Self> {
         anyhow::ensure!(n > 0, "a VecEnv needs at least one env");
         let spec = sensor.spec().clone();
+        let host_grids = sensor.grids_on_host();
         let r = &cfg.robot;
         let odom_noise = if r.odom_noise_xy > 0.0 || r.odom_noise_theta > 0.0 {
             Some((Normal::new(0.0, r.odom_noise_xy)?, Normal::new(0.0, r.odom_noise_theta)?))
@@ -204,8 +205,8 @@ impl VecEnv {
             rngs: Vec::new(),
             states: vec![RobotState::default(); n],
             episodes: vec![EpisodeState::default(); n],
-            obs: Observations::new(n, &spec),
-            final_obs: FinalObservations { env: Vec::new(), obs: Observations::new(0, &spec), states: Vec::new(), next_device: None },
+            obs: Observations::with_host_grids(n, &spec, host_grids),
+            final_obs: FinalObservations { env: Vec::new(), obs: Observations::with_host_grids(0, &spec, host_grids), states: Vec::new(), next_device: None },
             reward: vec![0.0; n],
             terminated: vec![false; n],
             truncated: vec![false; n],

@@ -38,7 +38,7 @@ use super::device::TrainDevice;
 use super::hac::{self, GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, span_transitions};
 use super::{CsvRow, Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, learning_curves, metrics_csv, write_run_files};
 use crate::agent::features::EnvMemory;
-use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Layer, LayerSettings, Motion, P3, Subgoal, f2, r_act, r_prog};
+use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Known, Layer, LayerSettings, Motion, P3, Subgoal, f2, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::noise::EnvNoise;
@@ -336,9 +336,9 @@ pub struct HrlTrainer {
     memory: Vec<EnvMemory>,
     /// L1's, L2's and L3's exploration noise std per env.
     noise: [EnvNoise; 3],
-    /// L2's sensing of the current observation, where the last step computed it (the envs
-    /// whose subgoal ended there and whose episode goes on): L2 acts on it next.
-    l2_known: Vec<Option<Vec<f32>>>,
+    /// L2's sensing and L3's observation of the current observation, where the last step
+    /// computed them: L2 and L3 act on them next.
+    known: Known,
     p3: P3Samples,
     /// Exploration, tests and `p3`'s batches.
     rng: Pcg64Mcg,
@@ -406,7 +406,7 @@ impl HrlTrainer {
             spans: vec![Spans::default(); n],
             memory: EnvMemory::many(n),
             noise: [&h.l1, &h.l2, &h.l3].map(|l| EnvNoise::new(n, l.exploration_noise, l.exploration_noise_range)),
-            l2_known: vec![None; n],
+            known: Known::new(n),
             p3: P3Samples {
                 rings: [LatentRing::new(h.p3.buffer_size, zf), LatentRing::new(h.p3.buffer_size, zf)],
                 loss_sum: 0.0,
@@ -437,14 +437,14 @@ impl HrlTrainer {
         self.env.set_curriculum(self.curriculum.bound());
         self.env.reset(seed)?;
         self.layers.fill(EnvLayers::default());
-        self.l2_known.fill(None);
+        self.known.clear();
         self.noise.iter_mut().for_each(|noise| noise.draw_all(&mut self.rng));
         Ok(())
     }
 
     /// One low-level vec step, its transitions and the updates they bought.
     fn vec_step(&mut self) -> Result<()> {
-        let Self { cfg, env, agent, learners, layers, spans, memory, noise, l2_known, p3, rng, window, steps, episodes, curriculum, .. } = self;
+        let Self { cfg, env, agent, learners, layers, spans, memory, noise, known, p3, rng, window, steps, episodes, curriculum, .. } = self;
         let s = &cfg.run.hrl;
         let robot = &agent.robot;
         let n = env.len();
@@ -456,8 +456,8 @@ impl HrlTrainer {
         let t_encode = Instant::now();
         let mut actions = vec![Default::default(); n];
         let warm_up = learners.each_ref().map(Learner::warming_up);
-        let issued = agent.act_known(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up, noise }, &mut actions, l2_known);
-        l2_known.fill(None);
+        let issued = agent.act_known(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up, noise }, &mut actions, known);
+        known.clear();
         for (k, &i) in issued.goal_rows.iter().enumerate() {
             let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
             spans[i].goal = Pending { obs: obs.to_vec(), action: issued.l3_action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
@@ -572,7 +572,7 @@ impl HrlTrainer {
             };
             learners[1].store_all(stored);
             if infos[i].is_none() {
-                l2_known[i] = Some(sensing_after.to_vec());
+                known.l2[i] = Some(sensing_after.to_vec());
             }
             let achieved = Subgoal { position: e.sub_motion.translation, velocity: e.subgoal.velocity };
             let rule = GoalRule { threshold: s.subgoal_threshold, bonus: s.prog_bonus };
@@ -588,6 +588,9 @@ impl HrlTrainer {
         for (k, &i) in goal_rows.iter().enumerate() {
             let (a, e, p) = (adv[i], layers[i], &spans[i].goal);
             let next = &l3_next[k * d3..(k + 1) * d3];
+            if infos[i].is_none() {
+                known.l3[i] = Some(next.to_vec());
+            }
             let end = SpanEnd {
                 obs: &p.obs,
                 next,

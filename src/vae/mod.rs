@@ -456,7 +456,14 @@ impl GridEncoder {
     }
 
     /// The same on a tensor already on this encoder's device (e.g. the GPU sensor's grids).
+    /// A single grid goes through as a batch of two copies: flex's matmul takes another
+    /// kernel for one row, whose latent differs in the last bits, and a row's latent must
+    /// not depend on the rows encoded beside it (the hierarchy's trainer reuses latents
+    /// across batches, `HrlAgent::act_known`).
     pub fn encode_tensor(&self, grids: Tensor<4>) -> Tensor<2> {
+        if grids.dims()[0] == 1 {
+            return self.vae.encode(Tensor::cat(vec![grids.clone(), grids], 0)).narrow(0, 0, 1);
+        }
         self.vae.encode(grids)
     }
 

@@ -444,4 +444,8 @@ impl SensorBackend for GpuSensor {
     fn adapter(&self) -> Option<AdapterReport> {
         Some(self.ctx.report())
     }
+
+    fn grids_on_host(&self) -> bool {
+        self.readback == GridReadback::Host
+    }
 }

@@ -239,13 +239,14 @@ impl DeviceGrids {
 
 impl Observations {
     pub fn new(n: usize, spec: &SensorSpec) -> Self {
-        let mut o = Self {
-            n: 0,
-            beams: spec.lidar.beams as usize,
-            far_floats: spec.far.floats_per_env(),
-            near_floats: spec.near.floats_per_env(),
-            ..Default::default()
-        };
+        Self::with_host_grids(n, spec, true)
+    }
+
+    /// Observations whose grids live on the host (`far` and `near` sized `[N, …]`) or not
+    /// (those two empty, zero floats per env: the grids come as [`Observations::device`]).
+    pub fn with_host_grids(n: usize, spec: &SensorSpec, host_grids: bool) -> Self {
+        let floats = |g: &GridSpec| if host_grids { g.floats_per_env() } else { 0 };
+        let mut o = Self { n: 0, beams: spec.lidar.beams as usize, far_floats: floats(&spec.far), near_floats: floats(&spec.near), ..Default::default() };
         o.resize(n);
         o
     }
@@ -332,6 +333,11 @@ pub trait SensorBackend: Send {
     /// The GPU adapter doing the work, if any.
     fn adapter(&self) -> Option<AdapterReport> {
         None
+    }
+    /// Whether `sense` writes the grids into `Observations::far` and `near` (false: they stay
+    /// on the device, and the host copies are left empty rather than stale).
+    fn grids_on_host(&self) -> bool {
+        true
     }
 }
 
