@@ -24,7 +24,7 @@ fn max_diff(a: &[f32], b: &[f32]) -> (f32, f32) {
 }
 
 /// Same seed (so the same initial weights, minibatch indices and smoothing noise), same
-/// replay: after 4 updates (2 of them stepping the actor and the targets) every parameter
+/// replay (on the GPU gathered from its device copy): after 4 updates (2 of them stepping the actor and the targets) every parameter
 /// agrees within 1e-4 and the critic losses within 1e-3 relative (f32 summation order
 /// differs between the backends' kernels).
 #[test]
@@ -42,6 +42,8 @@ fn gpu_td3_update_agrees_with_flex() {
     let gpu = ctx.burn_device().unwrap();
     let mut on_flex = Td3::new(cfg.clone(), obs_dim, act_dim, &Device::flex(), 11);
     let mut on_gpu = Td3::new(cfg, obs_dim, act_dim, &gpu, 11);
+    // As in training on the GPU: minibatches gathered from a copy of the replay on the device.
+    on_gpu.keep_replay_on_device(replay.capacity(), replay.row_width());
     assert_eq!(on_flex.parameters(), on_gpu.parameters(), "the same initial weights");
     for k in 0..4 {
         let (lf, lg) = (on_flex.update(&replay), on_gpu.update(&replay));

@@ -77,3 +77,25 @@ fn n_envs_act_in_one_pass_as_each_would_alone() {
         assert!((a - alone[0]).abs() < 1e-6 && (-1.0..=1.0).contains(&a), "env {i}: {a} batched, {} alone", alone[0]);
     }
 }
+
+/// A learner whose replay is mirrored on its device (as on the GPU) draws the same minibatches:
+/// pushes that wrap the ring between updates, and a buffer loaded whole, reach the mirror.
+#[test]
+fn a_replay_mirrored_on_the_device_gives_the_same_updates() {
+    let cfg = Td3Config { hidden: vec![16], batch_size: 32, ..Td3Config::default() };
+    let mut replay = ReplayBuffer::new(50, 3, 2);
+    let (mut host, mut mirrored) = (Td3::new(cfg.clone(), 3, 2, &Device::flex(), 4), Td3::new(cfg, 3, 2, &Device::flex(), 4));
+    mirrored.keep_replay_on_device(replay.capacity(), replay.row_width());
+    let mut k = 0.0f32;
+    for round in 0..12 {
+        // 7 transitions per round: the 50-slot ring wraps in round 7 and again after.
+        for _ in 0..7 {
+            k += 1.0;
+            let o = [k.sin(), k.cos(), 0.01 * k];
+            replay.push(&o, &[(0.3 * k).sin(), (0.7 * k).cos()], &[k.sin()], &[o[1], o[2], o[0]], &[k as u32 % 5 == 0]);
+        }
+        let (h, m) = (host.update(&replay), mirrored.update(&replay));
+        assert_eq!(h, m, "round {round}");
+    }
+    assert_eq!(host.parameters(), mirrored.parameters());
+}

@@ -158,6 +158,8 @@ pub fn load_replay(reader: &Reader, prefix: &str, r: &mut ReplayBuffer, len: usi
     }
     r.head = head;
     r.len = n;
+    // Every row is new to a device copy.
+    r.written += n as u64;
     Ok(())
 }
 

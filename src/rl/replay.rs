@@ -9,7 +9,7 @@
 use rand::Rng;
 use rand_pcg::Pcg64Mcg;
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct ReplayBuffer {
     obs_dim: usize,
     act_dim: usize,
@@ -28,6 +28,19 @@ pub struct ReplayBuffer {
     pub(crate) head: usize,
     /// Number of valid transitions, at most `capacity`.
     pub(crate) len: usize,
+    /// Transitions written so far (a checkpoint's load counts as a whole buffer), for copies
+    /// elsewhere to tell which rows are new ([`super::td3::DeviceReplay`]).
+    pub(crate) written: u64,
+}
+
+/// Equal contents and ring position; how many transitions were written on the way does not
+/// matter (a buffer loaded from a checkpoint equals the one that wrote it).
+impl PartialEq for ReplayBuffer {
+    fn eq(&self, other: &Self) -> bool {
+        (self.obs_dim, self.act_dim, self.capacity, self.head, self.len) == (other.obs_dim, other.act_dim, other.capacity, other.head, other.len)
+            && (&self.obs, &self.action, &self.reward, &self.next_obs, &self.not_terminated)
+                == (&other.obs, &other.action, &other.reward, &other.next_obs, &other.not_terminated)
+    }
 }
 
 impl ReplayBuffer {
@@ -44,6 +57,7 @@ impl ReplayBuffer {
             not_terminated: vec![0.0; capacity],
             head: 0,
             len: 0,
+            written: 0,
         }
     }
 
@@ -82,6 +96,17 @@ impl ReplayBuffer {
             self.head = (h + 1) % self.capacity;
         }
         self.len = (self.len + n).min(self.capacity);
+        self.written += n as u64;
+    }
+
+    /// Transitions written so far.
+    pub fn written(&self) -> u64 {
+        self.written
+    }
+
+    /// The next slot to write (the oldest transition once full).
+    pub fn head(&self) -> usize {
+        self.head
     }
 
     /// Floats per row written by [`ReplayBuffer::write_row`]: `2·obs_dim + act_dim + 2`.

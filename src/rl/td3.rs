@@ -17,7 +17,7 @@
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Device, Tensor, TensorData, activation};
+use burn::tensor::{Device, Int, Tensor, TensorData, activation};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
@@ -129,6 +129,47 @@ pub struct Td3 {
     pub(crate) rng: Pcg64Mcg,
     /// Host staging buffer of one minibatch, `[batch, row_width + act_dim]`, reused.
     staging: Vec<f32>,
+    /// A copy of the replay's rows on the learner's device, when it is not the host
+    /// ([`Td3::keep_replay_on_device`]).
+    device_replay: Option<DeviceReplay>,
+}
+
+/// The rows of a [`ReplayBuffer`] on the learner's device, `[capacity, row_width]`, brought up
+/// to date before each update with the rows written since (one or two uploads per sync, as
+/// the ring wraps), so that a minibatch is gathered there and only its indices and smoothing
+/// noise are uploaded.
+#[derive(Debug, Clone)]
+pub struct DeviceReplay {
+    rows: Tensor<2>,
+    /// The replay's `written` count at the last sync.
+    synced: u64,
+}
+
+impl DeviceReplay {
+    fn sync(&mut self, replay: &ReplayBuffer) {
+        let (cap, width) = (replay.capacity(), replay.row_width());
+        let new = (replay.written() - self.synced).min(cap as u64) as usize;
+        let head = replay.head();
+        // The new rows end at `head` (exclusive), possibly wrapping past the ring's end.
+        let start = (head + cap - new) % cap;
+        let ranges = if new == 0 {
+            vec![]
+        } else if start < head {
+            vec![start..head]
+        } else {
+            vec![start..cap, 0..head]
+        };
+        let device = self.rows.device();
+        for range in ranges.into_iter().filter(|r| !r.is_empty()) {
+            let mut data = vec![0.0; range.len() * width];
+            for (k, i) in range.clone().enumerate() {
+                replay.write_row(i, &mut data[k * width..(k + 1) * width]);
+            }
+            let values = Tensor::<2>::from_data(TensorData::new(data, [range.len(), width]), &device);
+            self.rows = self.rows.clone().slice_assign([range, 0..width], values);
+        }
+        self.synced = replay.written();
+    }
 }
 
 impl Td3 {
@@ -144,7 +185,19 @@ impl Td3 {
         let critic = MlpStack::new(2, &sizes(obs_dim + act_dim, 1), &mut rng, &ad);
         let nets = Td3Nets { actor_target: actor.valid(), critic_target: critic.valid(), actor, critic };
         let adam = AdamConfig::new().with_epsilon(cfg.adam_epsilon);
-        Self { obs_dim, act_dim, device, nets, actor_optim: adam.init(), critic_optim: adam.init(), updates: 0, rng, staging: Vec::new(), cfg }
+        Self {
+            obs_dim,
+            act_dim,
+            device,
+            nets,
+            actor_optim: adam.init(),
+            critic_optim: adam.init(),
+            updates: 0,
+            rng,
+            staging: Vec::new(),
+            device_replay: None,
+            cfg,
+        }
     }
 
     pub fn config(&self) -> &Td3Config {
@@ -193,23 +246,51 @@ impl Td3 {
         [&n.actor, &n.critic, &n.actor_target, &n.critic_target].iter().flat_map(|m| m.values()).collect()
     }
 
+    /// From now on, the replay this learner updates from is mirrored on its device
+    /// ([`DeviceReplay`]); for a device other than the host (on `flex` it only copies). The
+    /// minibatches are the same: the same indices and noise from the same stream.
+    pub fn keep_replay_on_device(&mut self, capacity: usize, row_width: usize) {
+        let rows = Tensor::<2>::zeros([capacity, row_width], &self.device);
+        self.device_replay = Some(DeviceReplay { rows, synced: 0 });
+    }
+
     /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
     pub fn update(&mut self, replay: &ReplayBuffer) -> Td3Losses {
         let (o, a, b) = (self.obs_dim, self.act_dim, self.cfg.batch_size);
         let row = replay.row_width();
         let width = row + a;
 
-        // 1. Minibatch rows [obs | action | reward | next_obs | not_terminated | noise], one upload.
+        // 1. Minibatch rows [obs | action | reward | next_obs | not_terminated | noise]: one
+        // upload, or on the device a gather of the mirrored rows and an upload of the indices
+        // and the noise.
         let (sigma, clip) = (self.cfg.target_noise, self.cfg.target_noise_clip);
-        self.staging.resize(b * width, 0.0);
-        for r in self.staging.chunks_exact_mut(width) {
-            replay.write_row(replay.sample_index(&mut self.rng), &mut r[..row]);
-            for e in &mut r[row..] {
-                let z: f32 = StandardNormal.sample(&mut self.rng);
+        let noise = |rng: &mut Pcg64Mcg, out: &mut [f32]| {
+            for e in out {
+                let z: f32 = StandardNormal.sample(rng);
                 *e = (sigma * z).clamp(-clip, clip);
             }
-        }
-        let batch = Tensor::<2>::from_data(TensorData::new(self.staging.clone(), [b, width]), &self.device);
+        };
+        let batch = match &mut self.device_replay {
+            None => {
+                self.staging.resize(b * width, 0.0);
+                for r in self.staging.chunks_exact_mut(width) {
+                    replay.write_row(replay.sample_index(&mut self.rng), &mut r[..row]);
+                    noise(&mut self.rng, &mut r[row..]);
+                }
+                Tensor::<2>::from_data(TensorData::new(self.staging.clone(), [b, width]), &self.device)
+            }
+            Some(mirror) => {
+                mirror.sync(replay);
+                let (mut index, mut eps) = (Vec::with_capacity(b), vec![0.0; b * a]);
+                for e in eps.chunks_exact_mut(a) {
+                    index.push(replay.sample_index(&mut self.rng) as i64);
+                    noise(&mut self.rng, e);
+                }
+                let index = Tensor::<1, Int>::from_data(TensorData::new(index, [b]), &self.device);
+                let eps = Tensor::<2>::from_data(TensorData::new(eps, [b, a]), &self.device);
+                Tensor::cat(vec![mirror.rows.clone().select(0, index), eps], 1)
+            }
+        };
         let col = |start: usize, len: usize| batch.clone().narrow(1, start, len);
         let (obs, action, reward) = (col(0, o), col(o, a), col(o + a, 1));
         let (next_obs, not_terminated, noise) = (col(o + a + 1, o), col(2 * o + a + 1, 1), col(row, a));

@@ -2,9 +2,11 @@
 //! CPU, Burn's `flex` backend, with the simulator on its own reference backend. On the GPU,
 //! Burn's wgpu backend on the very `wgpu::Device` the GPU sensor uses
 //! ([`GpuContext::burn_device`]): encoders, the TD3 nets and `p3` run there, and the grids
-//! reach the encoders as device tensors ([`GridReadback::Scans`]); scans, latents, actions
-//! and episode flags cross to the host, where the hierarchy's bookkeeping, its observation
-//! features and the replay buffers live.
+//! reach the encoders as device tensors ([`GridReadback::Scans`]), and each learner mirrors
+//! its replay there ([`crate::rl::td3::DeviceReplay`]: minibatches are gathered on the
+//! device). Scans, latents, actions and episode flags cross to the host, where the
+//! hierarchy's bookkeeping and its observation features live (and the replay rings that
+//! checkpoints save).
 
 use anyhow::Result;
 use burn::tensor::Device;

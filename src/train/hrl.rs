@@ -392,12 +392,17 @@ impl HrlTrainer {
 
     fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &TrainDevice, resumes: u64) -> Result<Self> {
         let t = &cfg.run.train;
-        let agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], &device.burn, t.seed.wrapping_add(SEED_STRIDE))?;
+        let mut agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], &device.burn, t.seed.wrapping_add(SEED_STRIDE))?;
         let env = cfg.training_env(device)?;
         let h = &cfg.run.hrl;
         agent.validate_sensor(env.obs().beams)?;
         let zf = agent.far.latent();
         let learners = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| Learner::new(l, td3));
+        if device.gpu.is_some() {
+            for (layer, learner) in LAYERS.into_iter().zip(&learners) {
+                layer_agent(&mut agent, layer).keep_replay_on_device(learner.replay.capacity(), learner.replay.row_width());
+            }
+        }
         let n = t.envs;
         let mut trainer = Self {
             env,
