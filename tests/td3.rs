@@ -92,7 +92,7 @@ fn a_replay_mirrored_on_the_device_gives_the_same_updates() {
         for _ in 0..7 {
             k += 1.0;
             let o = [k.sin(), k.cos(), 0.01 * k];
-            replay.push(&o, &[(0.3 * k).sin(), (0.7 * k).cos()], &[k.sin()], &[o[1], o[2], o[0]], &[k as u32 % 5 == 0]);
+            replay.push(&o, &[(0.3 * k).sin(), (0.7 * k).cos()], &[k.sin()], &[o[1], o[2], o[0]], &[(k as u32).is_multiple_of(5)]);
         }
         let (h, m) = (host.update(&replay), mirrored.update(&replay));
         assert_eq!(h, m, "round {round}");

@@ -152,12 +152,12 @@ impl DeviceReplay {
         let head = replay.head();
         // The new rows end at `head` (exclusive), possibly wrapping past the ring's end.
         let start = (head + cap - new) % cap;
-        let ranges = if new == 0 {
-            vec![]
+        let ranges: [std::ops::Range<usize>; 2] = if new == 0 {
+            [0..0, 0..0]
         } else if start < head {
-            vec![start..head]
+            [start..head, 0..0]
         } else {
-            vec![start..cap, 0..head]
+            [start..cap, 0..head]
         };
         let device = self.rows.device();
         for range in ranges.into_iter().filter(|r| !r.is_empty()) {
