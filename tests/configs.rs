@@ -101,13 +101,31 @@ impl<T> UnwrapOrErr<T> for anyhow::Result<T> {
 fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     let configs = root().join("configs");
     // (file, [L1, L2, L3] floats beside the latents) for the hierarchy, the flat agent's.
-    let hrl = [("rooms-hrl.toml", [3, 2 * 16 + 2, 16]), ("mazes-hrl.toml", [3, 16 + 2, 2 * 8 + 3])];
+    let (rooms, mazes) = ([3, 2 * 16 + 2, 16], [3, 16 + 2, 2 * 8 + 3]);
+    let hrl =
+        [("rooms-hrl.toml", rooms), ("rooms-hrl-fast.toml", rooms), ("rooms-hrl-gpu.toml", rooms), ("mazes-hrl.toml", mazes), ("mazes-hrl-fast.toml", mazes)];
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(cfg.run.agent, AgentKind::Hrl, "{file}");
         let layouts = hrl_layouts(&cfg.run.hrl, 0, 0);
         layouts.iter().try_for_each(|l| l.validate_sensor(beams(&cfg))).unwrap();
         assert_eq!(layouts.each_ref().map(|l| l.dim()), dims, "{file}");
+    }
+    // The many-world recipes train the headline designs: the same features, filter and
+    // exploration, only the worlds, batches and updates differ.
+    for (recipe, design) in [("rooms-hrl-fast.toml", "rooms-hrl.toml"), ("rooms-hrl-gpu.toml", "rooms-hrl.toml"), ("mazes-hrl-fast.toml", "mazes-hrl.toml")] {
+        let [r, d] = [recipe, design].map(|f| RunConfig::load(&configs.join(f)).unwrap_or_err(&configs.join(f)));
+        let describe = |c: &RunConfig| hrl_layouts(&c.run.hrl, 0, 0).map(|l| l.describe("L"));
+        assert_eq!(describe(&r), describe(&d), "{recipe} vs {design}: features");
+        assert_eq!(r.run.hrl.shield_margin, d.run.hrl.shield_margin, "{recipe} vs {design}: filter");
+        for (a, b) in [(&r.run.hrl.l1, &d.run.hrl.l1), (&r.run.hrl.l2, &d.run.hrl.l2), (&r.run.hrl.l3, &d.run.hrl.l3)] {
+            assert_eq!(
+                (a.exploration_noise, a.random_action_probability, &a.hidden),
+                (b.exploration_noise, b.random_action_probability, &b.hidden),
+                "{recipe}"
+            );
+        }
+        assert_eq!((r.sim.world.kind, &r.run.schedule), (d.sim.world.kind, &d.run.schedule), "{recipe}: world and curriculum");
     }
     let flat = [("rooms-flat.toml", 4), ("mazes-flat.toml", 4), ("rooms-flat-lidar.toml", 4 + 16), ("mazes-flat-lidar.toml", 4 + 16)];
     for (file, dim) in flat {
