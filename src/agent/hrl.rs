@@ -75,6 +75,8 @@ use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use super::frontier::FrontierMapper;
 use super::shield::Shield;
 use super::{Policy, default_lidar_range};
+use rayon::prelude::*;
+
 use crate::rl::ActionBounds;
 use crate::rl::mlp::MlpStack;
 use crate::rl::td3::{Td3, Td3Config};
@@ -693,22 +695,37 @@ impl HrlAgent {
     /// episode has issued no goal yet starts its memory afresh; with `l3_frontier`, each row's
     /// scan joins its map.
     pub fn l3_obs(&self, obs: &Observations, layers: &[EnvLayers], memory: &mut [EnvMemory], rows: &[usize]) -> Vec<f32> {
-        latents_then(&self.far, obs, rows, |i, latent, out| {
-            if layers[i].goals_issued == 0 {
-                memory[i].reset();
-            }
-            let scan = i * obs.beams..(i + 1) * obs.beams;
-            let mut row = Row {
-                latent,
-                ranges: &obs.ranges[scan.clone()],
-                hits: &obs.hits[scan],
-                episode_motion: layers[i].episode_motion,
-                memory: Some(&mut memory[i]),
-                mapper: self.frontier.as_ref(),
-                ..Row::default()
-            };
-            self.observations[2].write(&mut row, out);
-        })
+        let z = self.far.latent();
+        let latents = self.far.encode_rows(obs, rows);
+        let (layout, mapper) = (&self.observations[2], self.frontier.as_ref());
+        // Each row's memory is its own, so the rows are built side by side (the frontier
+        // path is the costly part); the floats are those of one row at a time.
+        let mut slots: Vec<Option<&mut EnvMemory>> = memory.iter_mut().map(Some).collect();
+        let mut own: Vec<(usize, &mut EnvMemory)> = rows.iter().map(|&i| (i, slots[i].take().expect("distinct rows"))).collect();
+        let parts: Vec<Vec<f32>> = own
+            .par_iter_mut()
+            .enumerate()
+            .map(|(k, (i, memory))| {
+                let i = *i;
+                if layers[i].goals_issued == 0 {
+                    memory.reset();
+                }
+                let scan = i * obs.beams..(i + 1) * obs.beams;
+                let mut row = Row {
+                    latent: &latents[k * z..(k + 1) * z],
+                    ranges: &obs.ranges[scan.clone()],
+                    hits: &obs.hits[scan],
+                    episode_motion: layers[i].episode_motion,
+                    memory: Some(memory),
+                    mapper,
+                    ..Row::default()
+                };
+                let mut out = Vec::with_capacity(layout.dim());
+                layout.write(&mut row, &mut out);
+                out
+            })
+            .collect();
+        parts.concat()
     }
 
     /// Issues goals and subgoals where `layers` need them (one forward pass per layer over
