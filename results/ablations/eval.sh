@@ -10,7 +10,7 @@ bin="${1:-target/release/hrlnav}"
 # Fast ones first: rooms episodes are short, and mazes runs that end in walls are quick.
 for dir in \
   rooms/hrl-latent-only rooms/hrl-no-shield rooms/hrl-no-target rooms/hrl-l2-target \
-  rooms/hrl-many-worlds rooms/hrl-many-worlds-noise rooms/hrl-many-worlds-128 rooms/hrl-many-worlds-4updates rooms/hrl-many-worlds-batch2048 mazes/hrl-many-worlds \
+  rooms/hrl-many-worlds rooms/hrl-many-worlds-noise rooms/hrl-many-worlds-128 rooms/hrl-many-worlds-4updates rooms/hrl-many-worlds-batch2048 rooms/hrl-many-worlds-256nets mazes/hrl-many-worlds \
   mazes/hrl-latent-only mazes/hrl-frontier-seed1 mazes/hrl-trail mazes/hrl-no-trail mazes/hrl-trail-seed1 \
   mazes/hrl-trail-target mazes/hrl-l3-target mazes/hrl-l3-lidar mazes/hrl-shield-norelease mazes/hrl-l3-gamma98 \
   mazes/hrl-visits mazes/hrl-trail-3h mazes/hrl-trail-target-3h mazes/hrl-through-collisions \
