@@ -43,7 +43,7 @@ fn gpu_td3_update_agrees_with_flex() {
     let mut on_flex = Td3::new(cfg.clone(), obs_dim, act_dim, &Device::flex(), 11);
     let mut on_gpu = Td3::new(cfg, obs_dim, act_dim, &gpu, 11);
     // As in training on the GPU: minibatches gathered from a copy of the replay on the device.
-    on_gpu.keep_replay_on_device(replay.capacity(), replay.row_width());
+    on_gpu.keep_replay_on_device();
     assert_eq!(on_flex.parameters(), on_gpu.parameters(), "the same initial weights");
     for k in 0..4 {
         let (lf, lg) = (on_flex.update(&replay), on_gpu.update(&replay));
@@ -52,7 +52,7 @@ fn gpu_td3_update_agrees_with_flex() {
     }
     let (diff, scale) = max_diff(&on_flex.parameters(), &on_gpu.parameters());
     assert!(diff < 1e-4, "parameters differ by {diff} (largest {scale})");
-    let initial = Td3::new(Td3Config { hidden: vec![32, 32], batch_size: 64, ..Td3Config::default() }, obs_dim, act_dim, &Device::flex(), 11);
+    let initial = Td3::new(on_flex.config().clone(), obs_dim, act_dim, &Device::flex(), 11);
     assert!(max_diff(&on_flex.parameters(), &initial.parameters()).0 > 10.0 * diff, "the updates moved the weights more than the backends differ");
 }
 

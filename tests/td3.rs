@@ -85,7 +85,7 @@ fn a_replay_mirrored_on_the_device_gives_the_same_updates() {
     let cfg = Td3Config { hidden: vec![16], batch_size: 32, ..Td3Config::default() };
     let mut replay = ReplayBuffer::new(50, 3, 2);
     let (mut host, mut mirrored) = (Td3::new(cfg.clone(), 3, 2, &Device::flex(), 4), Td3::new(cfg, 3, 2, &Device::flex(), 4));
-    mirrored.keep_replay_on_device(replay.capacity(), replay.row_width());
+    mirrored.keep_replay_on_device();
     let mut k = 0.0f32;
     for round in 0..12 {
         // 7 transitions per round: the 50-slot ring wraps in round 7 and again after.

@@ -138,16 +138,19 @@ pub struct Td3 {
 /// to date before each update with the rows written since (one or two uploads per sync, as
 /// the ring wraps), so that a minibatch is gathered there and only its indices and smoothing
 /// noise are uploaded.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct DeviceReplay {
-    rows: Tensor<2>,
+    /// Allocated at the first sync, shaped after the replay.
+    rows: Option<Tensor<2>>,
     /// The replay's `written` count at the last sync.
     synced: u64,
 }
 
 impl DeviceReplay {
-    fn sync(&mut self, replay: &ReplayBuffer) {
+    /// The mirrored rows, up to date with `replay`.
+    fn sync(&mut self, replay: &ReplayBuffer, device: &Device) -> Tensor<2> {
         let (cap, width) = (replay.capacity(), replay.row_width());
+        let mut rows = self.rows.take().unwrap_or_else(|| Tensor::<2>::zeros([cap, width], device));
         let new = (replay.written() - self.synced).min(cap as u64) as usize;
         let head = replay.head();
         // The new rows end at `head` (exclusive), possibly wrapping past the ring's end.
@@ -159,16 +162,17 @@ impl DeviceReplay {
         } else {
             [start..cap, 0..head]
         };
-        let device = self.rows.device();
         for range in ranges.into_iter().filter(|r| !r.is_empty()) {
             let mut data = vec![0.0; range.len() * width];
             for (k, i) in range.clone().enumerate() {
                 replay.write_row(i, &mut data[k * width..(k + 1) * width]);
             }
-            let values = Tensor::<2>::from_data(TensorData::new(data, [range.len(), width]), &device);
-            self.rows = self.rows.clone().slice_assign([range, 0..width], values);
+            let values = Tensor::<2>::from_data(TensorData::new(data, [range.len(), width]), device);
+            rows = rows.slice_assign([range, 0..width], values);
         }
         self.synced = replay.written();
+        self.rows = Some(rows.clone());
+        rows
     }
 }
 
@@ -249,9 +253,8 @@ impl Td3 {
     /// From now on, the replay this learner updates from is mirrored on its device
     /// ([`DeviceReplay`]); for a device other than the host (on `flex` it only copies). The
     /// minibatches are the same: the same indices and noise from the same stream.
-    pub fn keep_replay_on_device(&mut self, capacity: usize, row_width: usize) {
-        let rows = Tensor::<2>::zeros([capacity, row_width], &self.device);
-        self.device_replay = Some(DeviceReplay { rows, synced: 0 });
+    pub fn keep_replay_on_device(&mut self) {
+        self.device_replay = Some(DeviceReplay::default());
     }
 
     /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
@@ -280,7 +283,7 @@ impl Td3 {
                 Tensor::<2>::from_data(TensorData::new(self.staging.clone(), [b, width]), &self.device)
             }
             Some(mirror) => {
-                mirror.sync(replay);
+                let rows = mirror.sync(replay, &self.device);
                 let (mut index, mut eps) = (Vec::with_capacity(b), vec![0.0; b * a]);
                 for e in eps.chunks_exact_mut(a) {
                     index.push(replay.sample_index(&mut self.rng) as i64);
@@ -288,7 +291,7 @@ impl Td3 {
                 }
                 let index = Tensor::<1, Int>::from_data(TensorData::new(index, [b]), &self.device);
                 let eps = Tensor::<2>::from_data(TensorData::new(eps, [b, a]), &self.device);
-                Tensor::cat(vec![mirror.rows.clone().select(0, index), eps], 1)
+                Tensor::cat(vec![rows.select(0, index), eps], 1)
             }
         };
         let col = |start: usize, len: usize| batch.clone().narrow(1, start, len);

@@ -96,13 +96,12 @@ impl FlatTrainer {
         let observer = cfg.run.flat.observer(&cfg.sim)?;
         let obs_dim = observer.dim(encoder.latent());
         let mut agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, &device.burn, t.seed.wrapping_add(SEED_STRIDE));
-        let replay = ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM);
         if device.gpu.is_some() {
-            agent.keep_replay_on_device(replay.capacity(), replay.row_width());
+            agent.keep_replay_on_device();
         }
         let curriculum = Curriculum::new(&cfg.run.schedule);
         let mut trainer = Self {
-            replay,
+            replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
             bounds: action_bounds(env.robot()),
             observer,
             shield: cfg.run.filter(None).agent_shield(&cfg.sim)?,

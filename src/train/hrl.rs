@@ -399,9 +399,7 @@ impl HrlTrainer {
         let zf = agent.far.latent();
         let learners = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| Learner::new(l, td3));
         if device.gpu.is_some() {
-            for (layer, learner) in LAYERS.into_iter().zip(&learners) {
-                layer_agent(&mut agent, layer).keep_replay_on_device(learner.replay.capacity(), learner.replay.row_width());
-            }
+            LAYERS.into_iter().for_each(|layer| layer_agent(&mut agent, layer).keep_replay_on_device());
         }
         let n = t.envs;
         let mut trainer = Self {

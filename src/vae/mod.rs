@@ -451,8 +451,7 @@ impl GridEncoder {
         let s = self.config.size;
         let n = grids.len() / (GRID_CHANNELS * s * s);
         assert_eq!(grids.len(), n * GRID_CHANNELS * s * s, "grids are [N, 2, {s}, {s}]");
-        let x = Tensor::<4>::from_data(TensorData::new(grids.to_vec(), [n, GRID_CHANNELS, s, s]), &self.device);
-        self.encode_tensor(x).into_data().try_into_vec::<f32>().expect("f32 latents")
+        self.latents(Tensor::<4>::from_data(TensorData::new(grids.to_vec(), [n, GRID_CHANNELS, s, s]), &self.device))
     }
 
     /// The same on a tensor already on this encoder's device (e.g. the GPU sensor's grids).
@@ -474,13 +473,8 @@ impl GridEncoder {
         if rows.is_empty() {
             return Vec::new();
         }
-        if let Some(device) = &obs.device {
-            let grids = device.select(rows);
-            let x = match self.grid {
-                GridKind::Far => grids.far,
-                GridKind::Near => grids.near,
-            };
-            return self.encode_tensor(x).into_data().try_into_vec::<f32>().expect("f32 latents");
+        if let Some(grids) = self.device_grids(obs) {
+            return self.latents(crate::sim::sensor::select_rows(grids, rows));
         }
         let (grids, width) = match self.grid {
             GridKind::Far => (&obs.far, obs.far_floats),
@@ -491,10 +485,23 @@ impl GridEncoder {
 
     /// The latents `[N, z]` of every row of `obs`.
     pub fn encode_all(&self, obs: &crate::sim::sensor::Observations) -> Vec<f32> {
-        match (&obs.device, self.grid) {
-            (Some(_), _) => self.encode_rows(obs, &(0..obs.n).collect::<Vec<_>>()),
+        match (self.device_grids(obs), self.grid) {
+            (Some(grids), _) => self.latents(grids.clone()),
             (None, GridKind::Far) => self.encode(&obs.far),
             (None, GridKind::Near) => self.encode(&obs.near),
         }
+    }
+
+    /// This encoder's grids of `obs` when they live on a device.
+    fn device_grids<'a>(&self, obs: &'a crate::sim::sensor::Observations) -> Option<&'a Tensor<4>> {
+        obs.device.as_ref().map(|d| match self.grid {
+            GridKind::Far => &d.far,
+            GridKind::Near => &d.near,
+        })
+    }
+
+    /// The latents of grids on this encoder's device, read back.
+    fn latents(&self, grids: Tensor<4>) -> Vec<f32> {
+        self.encode_tensor(grids).into_data().try_into_vec::<f32>().expect("f32 latents")
     }
 }

@@ -230,11 +230,14 @@ pub struct DeviceGrids {
 impl DeviceGrids {
     /// Rows `rows` of both, in that order (a gather on the device).
     pub fn select(&self, rows: &[usize]) -> DeviceGrids {
-        let device = self.far.device();
-        let index =
-            burn::Tensor::<1, burn::tensor::Int>::from_data(burn::tensor::TensorData::new(rows.iter().map(|&i| i as i64).collect(), [rows.len()]), &device);
-        DeviceGrids { far: self.far.clone().select(0, index.clone()), near: self.near.clone().select(0, index) }
+        DeviceGrids { far: select_rows(&self.far, rows), near: select_rows(&self.near, rows) }
     }
+}
+
+/// Rows `rows` of `grids` `[N, …]`, in that order, gathered on its device.
+pub fn select_rows(grids: &burn::Tensor<4>, rows: &[usize]) -> burn::Tensor<4> {
+    let index = burn::tensor::TensorData::new(rows.iter().map(|&i| i as i64).collect(), [rows.len()]);
+    grids.clone().select(0, burn::Tensor::<1, burn::tensor::Int>::from_data(index, &grids.device()))
 }
 
 impl Observations {
