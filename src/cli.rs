@@ -81,8 +81,9 @@ enum Command {
         common: Common,
         #[arg(long, value_enum, default_value = "random")]
         agent: Agent,
-        /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
-        #[arg(long, conflicts_with = "config")]
+        /// Run folder of a trained agent (`hrlnav train --out`); its config applies, with the
+        /// task sections of `--config` (world, episode, reward, eval, sim) on top.
+        #[arg(long)]
         run: Option<PathBuf>,
         #[arg(long)]
         trials: Option<u32>,
@@ -111,8 +112,9 @@ enum Command {
         common: Common,
         #[arg(long, value_enum, default_value = "random")]
         agent: Agent,
-        /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
-        #[arg(long, conflicts_with = "config")]
+        /// Run folder of a trained agent (`hrlnav train --out`); its config applies, with the
+        /// task sections of `--config` on top.
+        #[arg(long)]
         run: Option<PathBuf>,
         #[arg(long, default_value_t = 0)]
         seed: u64,

@@ -58,6 +58,16 @@ pub struct WorldConfig {
     pub rooms: RoomsConfig,
 }
 
+impl WorldConfig {
+    /// The family's least start–target distance, m (`min_start_distance`).
+    pub fn min_start_distance(&self, kind: WorldKind) -> f32 {
+        match kind {
+            WorldKind::Rooms => self.rooms.min_start_distance,
+            WorldKind::Mazes => self.mazes.min_start_distance,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MazeConfig {
@@ -68,6 +78,10 @@ pub struct MazeConfig {
     pub wall_thickness: f32,
     /// Interior walls removed after carving the perfect maze (creates loops).
     pub extra_openings: u32,
+    /// Least straight-line distance between the robot's and the pole's centres at the start,
+    /// m (never less than the reach distance plus `world.start_margin`). Not applied while a
+    /// curriculum bounds the distance.
+    pub min_start_distance: f32,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -86,6 +100,8 @@ pub struct RoomsConfig {
     pub door_width_max: f32,
     pub open_junction_probability: f32,
     pub wall_thickness: f32,
+    /// As `world.mazes.min_start_distance`, m.
+    pub min_start_distance: f32,
 }
 
 /// Bounds on the geodesic start–target distance of newly drawn episodes, m.
@@ -275,6 +291,7 @@ impl Config {
         }
         positive("world.mazes.cell_size", m.cell_size)?;
         positive("world.mazes.wall_thickness", m.wall_thickness)?;
+        non_negative("world.mazes.min_start_distance", m.min_start_distance)?;
         if m.cell_size - m.wall_thickness < 2.0 * self.robot.radius + 0.1 {
             bail!("field `world.mazes.cell_size` leaves corridors too narrow for the robot");
         }
@@ -298,6 +315,7 @@ impl Config {
         probability("world.rooms.corridor_probability", r.corridor_probability)?;
         probability("world.rooms.open_junction_probability", r.open_junction_probability)?;
         positive("world.rooms.wall_thickness", r.wall_thickness)?;
+        non_negative("world.rooms.min_start_distance", r.min_start_distance)?;
         if let (Some(lo), Some(hi)) = (self.curriculum.min_geodesic, self.curriculum.max_geodesic) {
             ordered("curriculum.min_geodesic", lo, "curriculum.max_geodesic", hi)?;
         }
@@ -327,6 +345,27 @@ impl Config {
             bail!("fields `sim.envs`, `eval.envs` and `bench.envs` must be >= 1");
         }
         Ok(())
+    }
+}
+
+/// The sections of a config that make the task rather than the agent: what `--config` may
+/// change under a trained agent, whose sensors, grids and robot must stay as it learned them.
+pub const TASK_SECTIONS: [&str; 5] = ["world", "episode", "reward", "eval", "sim"];
+
+impl Config {
+    /// This config with the task sections ([`TASK_SECTIONS`]) of the TOML file at `path` on
+    /// top; any other section is an error naming it and the file.
+    pub fn with_task_from(&self, path: &Path) -> Result<Config> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {origin}"))?;
+        let over: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
+        if let Some(k) = over.keys().find(|k| !TASK_SECTIONS.contains(&k.as_str())) {
+            bail!("{origin}: section `{k}` cannot change under a trained agent (it learned on its run's); only {TASK_SECTIONS:?} can");
+        }
+        let mut base = toml::Table::try_from(self).context("a config serialises to TOML")?;
+        merge(&mut base, over);
+        let cfg = serde_path_to_error::deserialize(toml::Value::Table(base)).map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))?;
+        validated(cfg, origin)
     }
 }
 

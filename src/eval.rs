@@ -94,7 +94,9 @@ pub struct Deployment {
 
 impl Deployment {
     /// `agent` in the simulator `sim` names; a trained agent (`run`, its run folder) in its
-    /// run's simulator without the curriculum (evaluation draws from the whole distribution),
+    /// run's simulator, with the task sections of `sim.config` on top
+    /// ([`crate::config::Config::with_task_from`]), without the curriculum (evaluation draws
+    /// from the whole distribution),
     /// behind the safety filter its run and `shield_margin` choose
     /// ([`crate::run::RunFolder::policy`]).
     pub fn new(agent: Agent, sim: &SimChoice, run: Option<&Path>, shield_margin: Option<f32>) -> Result<Self> {
@@ -111,7 +113,11 @@ impl Deployment {
         let dir = run.with_context(|| format!("--agent {} needs --run DIR (a folder written by `hrlnav train`)", agent.name()))?;
         let folder = RunFolder::open(dir)?;
         let policy = folder.policy(kind, &burn::tensor::Device::flex(), shield_margin)?;
-        let (mut cfg, kind) = sim.apply(folder.cfg.sim);
+        let run_cfg = match &sim.config {
+            Some(path) => folder.cfg.sim.with_task_from(path)?,
+            None => folder.cfg.sim,
+        };
+        let (mut cfg, kind) = sim.apply(run_cfg);
         cfg.curriculum = Default::default();
         Ok(Self { cfg, kind, trained: Some(policy), walker: None })
     }
@@ -135,7 +141,8 @@ impl Deployment {
 #[derive(Debug, Clone)]
 pub struct EvalRequest {
     pub agent: Agent,
-    /// The simulator; for a trained agent only `env` and `backend` apply.
+    /// The simulator; for a trained agent, `env`, `backend` and the task sections of `config`
+    /// apply over its run's.
     pub sim: SimChoice,
     /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
     pub run: Option<PathBuf>,

@@ -246,3 +246,22 @@ fn eval_refuses_what_does_not_fit_the_agent_and_names_a_bad_run_folder() {
         assert!(!out.status.success() && err.contains(&expected), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn eval_puts_a_configs_task_over_a_trained_agents_run_and_refuses_the_rest() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let flat = root.join("results/flat/rooms");
+    let dir = scratch("task-over-run");
+    let sensors = dir.join("sensors.toml");
+    std::fs::write(&sensors, "[lidar]\nbeams = 90\n").unwrap();
+    let out = hrlnav(&["eval", "--agent", "flat", "--run", flat.to_str().unwrap(), "--trials", "1", "--config", sensors.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("section `lidar` cannot change under a trained agent") && err.contains("sensors.toml"), "{err}");
+    // Steps are the task's: a one-step limit ends the trial at its first step.
+    let short = dir.join("short.toml");
+    std::fs::write(&short, "[episode]\nmax_steps_rooms = 1\n").unwrap();
+    let out = hrlnav(&["eval", "--agent", "flat", "--run", flat.to_str().unwrap(), "--trials", "2", "--json", "--config", short.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary = json(&out);
+    assert_eq!(summary["mean_steps"].as_f64(), Some(1.0), "{summary}");
+}

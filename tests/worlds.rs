@@ -1,5 +1,6 @@
 //! World generation: every world is solvable for the robot's radius, sizes and clearances
-//! are as configured, the curriculum bounds the geodesic distance, and a seed fixes a world.
+//! are as configured, the start keeps its family's distance from the target, the curriculum
+//! bounds the geodesic distance (lifting that distance), and a seed fixes a world.
 
 mod common;
 
@@ -121,6 +122,39 @@ fn curriculum_bounds_the_geodesic_start_target_distance() {
             }
         }
         assert_eq!(within, 200, "{kind:?}: {within}/200 within bounds");
+    }
+}
+
+#[test]
+fn the_start_keeps_its_familys_least_distance_from_the_target() {
+    let calibrated = Config::default();
+    let uncalibrated = Config::load(Some(std::path::Path::new("configs/worlds-uncalibrated.toml"))).unwrap();
+    for kind in KINDS {
+        let least = calibrated.world.min_start_distance(kind);
+        assert!(least >= 1.0, "{kind:?}: the calibrated worlds keep the start away ({least} m)");
+        assert_eq!(uncalibrated.world.min_start_distance(kind), 0.0);
+        let distance = |cfg: &Config, seed| {
+            let w = world(cfg, kind, seed);
+            w.start.position.distance(w.target)
+        };
+        let closest = (0..500).map(|seed| distance(&calibrated, seed)).fold(f32::MAX, f32::min);
+        assert!(closest > least, "{kind:?}: a start {closest} m from the target");
+        let closer = (0..500).filter(|&seed| distance(&uncalibrated, seed) <= least).count();
+        assert!(closer > 25, "{kind:?}: without the bound, {closer}/500 starts within {least} m");
+    }
+}
+
+#[test]
+fn the_curriculum_starts_from_targets_closer_than_the_familys_least_distance() {
+    // The schedule's first bound (configs/train.toml) is below the rooms' 3.75 m.
+    let mut cfg = Config { curriculum: CurriculumConfig { min_geodesic: None, max_geodesic: Some(2.0) }, ..Config::default() };
+    cfg.world.rooms.min_start_distance = 3.75;
+    for kind in KINDS {
+        for seed in 0..100 {
+            let w = world(&cfg, kind, seed);
+            let l = w.geodesic.expect("the curriculum computes the geodesic");
+            assert!(l <= 2.0, "{kind:?} seed {seed}: geodesic {l} m under a 2 m bound");
+        }
     }
 }
 

@@ -60,6 +60,11 @@ impl WorldParams {
 
 /// Draws of a start or target position before a layout is given up (never seen in tests).
 const POSITION_TRIES: usize = 10_000;
+/// Targets drawn before a layout is given up when the start must keep a distance from it
+/// (a small room may have no point far enough from its target).
+const TARGET_TRIES: usize = 20;
+/// Starts drawn per target.
+const STARTS_PER_TARGET: usize = 500;
 /// Targets tried per start when a curriculum bounds the geodesic distance.
 const CURRICULUM_TARGET_TRIES: usize = 200;
 /// Starts tried before the best candidate so far is taken.
@@ -99,17 +104,21 @@ impl World {
         let target_clearance = p.config.target_wall_clearance.max(p.config.target_radius);
         let min_separation = p.reach_distance + p.config.start_margin;
         if !p.curriculum.is_bounded() {
-            world.target = world.sample_free(target_clearance, rng)?;
-            for _ in 0..POSITION_TRIES {
-                let s = world.sample_free(start_clearance, rng)?;
-                if s.distance(world.target) > min_separation {
-                    world.start = Pose { position: s, theta: random_heading(rng) };
-                    return Some(world);
+            let min_distance = min_separation.max(p.config.min_start_distance(p.kind));
+            for _ in 0..TARGET_TRIES {
+                world.target = world.sample_free(target_clearance, rng)?;
+                for _ in 0..STARTS_PER_TARGET {
+                    let s = world.sample_free(start_clearance, rng)?;
+                    if s.distance(world.target) > min_distance {
+                        world.start = Pose { position: s, theta: random_heading(rng) };
+                        return Some(world);
+                    }
                 }
             }
             return None;
         }
-        // Curriculum: a distance field from the start bounds the geodesic distance.
+        // Curriculum: a distance field from the start bounds the geodesic distance, and the
+        // family's least start distance gives way so that the first targets are close.
         let lo = p.curriculum.min_geodesic.unwrap_or(0.0);
         let hi = p.curriculum.max_geodesic.unwrap_or(f32::INFINITY);
         let raster = geodesic::Raster::inflated(&world, p.robot_radius, false);
