@@ -44,7 +44,7 @@ struct Common {
 
 impl Common {
     fn sim(self) -> SimChoice {
-        SimChoice { config: self.config, env: self.env, backend: self.backend }
+        SimChoice { config: self.config, env: self.env, backend: self.backend, task_defaults: false }
     }
 }
 

@@ -362,10 +362,23 @@ impl Config {
         if let Some(k) = over.keys().find(|k| !TASK_SECTIONS.contains(&k.as_str())) {
             bail!("{origin}: section `{k}` cannot change under a trained agent (it learned on its run's); only {TASK_SECTIONS:?} can");
         }
+        self.with_task(over, &origin)
+    }
+
+    /// This config with the embedded defaults' task sections, its world family kept.
+    pub fn with_default_task(&self) -> Config {
+        let mut defaults = toml::Table::try_from(Config::default()).expect("a config serialises to TOML");
+        defaults.retain(|k, _| TASK_SECTIONS.iter().any(|s| *s == k));
+        let mut cfg = self.with_task(defaults, "<embedded defaults>").expect("the defaults' task fits any valid config");
+        cfg.world.kind = self.world.kind;
+        cfg
+    }
+
+    fn with_task(&self, over: toml::Table, origin: &str) -> Result<Config> {
         let mut base = toml::Table::try_from(self).context("a config serialises to TOML")?;
         merge(&mut base, over);
         let cfg = serde_path_to_error::deserialize(toml::Value::Table(base)).map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))?;
-        validated(cfg, origin)
+        validated(cfg, origin.to_string())
     }
 }
 

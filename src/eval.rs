@@ -64,6 +64,9 @@ pub struct SimChoice {
     pub env: Option<WorldKind>,
     /// Sensor backend; defaults to `sim.backend`.
     pub backend: Option<BackendKind>,
+    /// Run a trained agent in the embedded defaults' task sections (world, episode, reward,
+    /// eval, sim) instead of its run's: the report's worlds, the same for every agent.
+    pub task_defaults: bool,
 }
 
 impl SimChoice {
@@ -113,9 +116,10 @@ impl Deployment {
         let dir = run.with_context(|| format!("--agent {} needs --run DIR (a folder written by `hrlnav train`)", agent.name()))?;
         let folder = RunFolder::open(dir)?;
         let policy = folder.policy(kind, &burn::tensor::Device::flex(), shield_margin)?;
+        let run_cfg = if sim.task_defaults { folder.cfg.sim.with_default_task() } else { folder.cfg.sim };
         let run_cfg = match &sim.config {
-            Some(path) => folder.cfg.sim.with_task_from(path)?,
-            None => folder.cfg.sim,
+            Some(path) => run_cfg.with_task_from(path)?,
+            None => run_cfg,
         };
         let (mut cfg, kind) = sim.apply(run_cfg);
         cfg.curriculum = Default::default();

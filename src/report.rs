@@ -26,9 +26,43 @@ pub const PAPER: [(&str, &str, f64, f64); 6] = [
 /// What the frontier explorer (src/agent/frontier.rs) has that the paper's agents lack.
 pub const FRONTIER: &str = "not learned: a map of everything its lidar showed it this episode, the target recognised without error";
 
+/// One column of the table (a row group of its Details): an agent, where its run folders lie
+/// and which of the paper's rows it stands beside.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Column {
+    /// Its key in `table.json` and `trials/<key>-<env>.csv`.
+    pub key: &'static str,
+    pub label: &'static str,
+    pub agent: Agent,
+    /// Its run folders `<results>/<runs>/<world>/`; `None` for the agents that are not trained.
+    pub runs: Option<&'static str>,
+    /// The paper's row it is compared with; `None` for the frontier explorer, a yardstick.
+    pub paper: Option<&'static str>,
+    /// The paper's own design: its runs may add nothing, and no safety filter is put in front
+    /// of them at evaluation.
+    pub paper_design: bool,
+}
+
+/// The table's columns, in order: the paper's three rows as the paper built them, then ours
+/// with what we added, then the yardstick.
+pub const COLUMNS: [Column; 6] = [
+    Column { key: "random", label: "random walker", agent: Agent::Random, runs: None, paper: Some("random"), paper_design: true },
+    Column { key: "flat-paper", label: "flat, paper's design", agent: Agent::Flat, runs: Some("flat-paper"), paper: Some("flat"), paper_design: true },
+    Column { key: "hrl-paper", label: "hierarchical, paper's design", agent: Agent::Hrl, runs: Some("hrl-paper"), paper: Some("hrl"), paper_design: true },
+    Column { key: "flat", label: "flat, beyond the paper", agent: Agent::Flat, runs: Some("flat"), paper: Some("flat"), paper_design: false },
+    Column { key: "hrl", label: "hierarchical, beyond the paper", agent: Agent::Hrl, runs: Some("hrl"), paper: Some("hrl"), paper_design: false },
+    Column { key: "frontier", label: "frontier explorer", agent: Agent::Frontier, runs: None, paper: None, paper_design: false },
+];
+
+/// The column of `key`.
+pub fn column(key: &str) -> Option<&'static Column> {
+    COLUMNS.iter().find(|c| c.key == key)
+}
+
 /// One evaluated cell: `summary` is `None` when its run folder does not exist.
 #[derive(Debug, Clone, Serialize)]
 pub struct Cell {
+    /// Its column's key ([`COLUMNS`]).
     pub agent: String,
     pub world: String,
     pub run: Option<PathBuf>,
@@ -64,47 +98,56 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
 /// What `hrlnav report` evaluates and where it writes.
 #[derive(Debug, Clone)]
 pub struct ReportRequest {
-    /// Folder holding the run folders `flat/<world>/` and `hrl/<world>/`.
+    /// Folder holding the run folders `<runs>/<world>/` of [`COLUMNS`].
     pub results: PathBuf,
     /// Trials per cell; defaults to `eval.trials`.
     pub trials: Option<u32>,
     /// First evaluation seed; defaults to `eval.seed`.
     pub seed: Option<u64>,
     /// The Markdown table; the evaluations go beside it as JSON (`.json`), the per-trial rows
-    /// into `trials/<agent>-<env>.csv` beside that.
+    /// into `trials/<column>-<env>.csv` beside that.
     pub out: PathBuf,
-    /// Deploy every trained agent whose run has no safety filter behind one with this margin,
-    /// m (the random walker and the explorer stay as they are).
+    /// Deploy every trained agent beyond the paper whose run has no safety filter behind one
+    /// with this margin, m (the paper's design, the random walker and the explorer stay as
+    /// they are).
     pub shield_margin: Option<f32>,
 }
 
-/// `hrlnav report`: evaluates every agent in both world families on the same trials (a cell
-/// without its run folder stays empty), writes the table, the evaluations and the per-trial
-/// rows, and returns the table.
+/// `hrlnav report`: evaluates every column in both world families on the same trials, in the
+/// embedded defaults' worlds (a cell without its run folder stays empty), writes the table,
+/// the evaluations and the per-trial rows, and returns the table. A paper's-design run that
+/// adds anything to the paper's design is an error.
 pub fn run(req: &ReportRequest) -> Result<String> {
     let mut cells = Vec::new();
     for world in [WorldKind::Rooms, WorldKind::Mazes] {
-        for agent in [Agent::Random, Agent::Flat, Agent::Hrl, Agent::Frontier] {
-            let name = agent.name();
-            let trained = agent.trained().is_some();
-            let run = trained.then(|| req.results.join(name).join(world.name()));
+        for col in &COLUMNS {
+            let run = col.runs.map(|r| req.results.join(r).join(world.name()));
+            let margin = req.shield_margin.filter(|_| col.runs.is_some() && !col.paper_design);
+            let beyond_paper = match &run {
+                Some(dir) if dir.join("config.toml").is_file() => beyond_paper(&RunFolder::open(dir)?.cfg.run, margin),
+                _ if col.agent == Agent::Frontier => FRONTIER.into(),
+                _ => String::new(),
+            };
+            if col.paper_design && !beyond_paper.is_empty() {
+                anyhow::bail!("{}: the paper's design adds nothing, but this run has: {beyond_paper}", run.as_ref().expect("a run").display());
+            }
             let summary = match &run {
                 Some(dir) if !dir.join("config.toml").is_file() => {
                     eprintln!("report: no run folder {}; its cell stays empty", dir.display());
                     None
                 }
                 _ => {
-                    eprintln!("report: evaluating {name} in {}", world.name());
+                    eprintln!("report: evaluating {} in {}", col.label, world.name());
                     Some(evaluate(&EvalRequest {
-                        agent,
-                        sim: SimChoice { env: Some(world), ..Default::default() },
+                        agent: col.agent,
+                        sim: SimChoice { env: Some(world), task_defaults: true, ..Default::default() },
                         run: run.clone(),
                         trials: req.trials,
                         seed: req.seed,
                         envs: None,
                         png: None,
-                        trials_csv: Some(req.out.with_file_name("trials").join(format!("{name}-{}.csv", world.name()))),
-                        shield_margin: req.shield_margin.filter(|_| trained),
+                        trials_csv: Some(req.out.with_file_name("trials").join(format!("{}-{}.csv", col.key, world.name()))),
+                        shield_margin: margin,
                         quiet: false,
                     })?)
                 }
@@ -112,12 +155,7 @@ pub fn run(req: &ReportRequest) -> Result<String> {
             if let (Some(dir), Some(summary)) = (&run, &summary) {
                 write_eval(dir, summary)?;
             }
-            let beyond_paper = match (&run, &summary) {
-                (Some(dir), Some(_)) => beyond_paper(&RunFolder::open(dir)?.cfg.run, req.shield_margin),
-                _ if agent == Agent::Frontier => FRONTIER.into(),
-                _ => String::new(),
-            };
-            cells.push(Cell { agent: name.into(), world: world.name().into(), run, beyond_paper, summary });
+            cells.push(Cell { agent: col.key.into(), world: world.name().into(), run, beyond_paper, summary });
         }
     }
     let command = format!("cargo run --release -- report{}", req.shield_margin.map_or(String::new(), |m| format!(" --shield-margin {m}")));
@@ -136,41 +174,52 @@ fn paper(agent: &str, world: &str) -> (f64, f64) {
     PAPER.iter().find(|p| p.0 == agent && p.1 == world).map(|p| (p.2, p.3)).expect("the paper has every cell")
 }
 
-/// The Markdown table: per agent and world, ours beside the paper's, success and SPL.
+/// The Markdown table: per column and world, ours beside the paper's, success and SPL; bold
+/// where ours reaches the paper's.
 pub fn table_md(cells: &[Cell], command: &str) -> String {
-    let label = |a: &str| match a {
-        "random" => "random walker",
-        "flat" => "flat",
-        "frontier" => "frontier explorer",
-        _ => "hierarchical",
-    };
+    let label = |key: &str| column(key).map_or(key.to_string(), |c| c.label.to_string());
+    let summary = |key: &str, world: &str| cells.iter().find(|c| c.agent == key && c.world == world).and_then(|c| c.summary.as_ref());
     let trials = cells.iter().filter_map(|c| c.summary.as_ref()).map(|s| (s.trials, s.seed)).next();
+    let compared: Vec<&Column> = COLUMNS.iter().filter(|c| c.paper.is_some()).collect();
     let mut s = String::from("# Table 1: ours beside the paper's\n\n");
     if let Some((n, seed)) = trials {
         s += &format!(
-            "Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), deterministic policies, no curriculum. Where a run goes \
-                beyond the paper's design, the Details' column \"beyond the paper\" says how. Regenerate with `{command}`.\n\n",
+            "Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), on the embedded defaults' worlds (calibrated to the \
+                paper's random walker), deterministic policies, no curriculum. The paper's design is evaluated as the paper built it: its \
+                observations only, no safety filter. The columns beyond the paper add what the Details' column \"beyond the paper\" names. Bold: \
+                ours reaches the paper's. Regenerate with `{command}`.\n\n",
             seed + n as u64 - 1
         );
     }
-    s += "| env | metric | random walker (ours / paper) | flat (ours / paper) | hierarchical (ours / paper) |\n| --- | --- | --- | --- | --- |\n";
+    s += "| env | metric |";
+    for c in &compared {
+        s += &format!(" {} (ours / paper) |", c.label);
+    }
+    s += &format!("\n| --- | --- |{}\n", " --- |".repeat(compared.len()));
     for world in ["rooms", "mazes"] {
         for (metric, pick) in [("success", 0usize), ("SPL", 1)] {
             s += &format!("| {world} | {metric} |");
-            for agent in ["random", "flat", "hrl"] {
-                let p = paper(agent, world);
+            for c in &compared {
+                let p = paper(c.paper.expect("compared"), world);
                 let p = if pick == 0 { p.0 } else { p.1 };
-                let ours = cells.iter().find(|c| c.agent == agent && c.world == world).and_then(|c| c.summary.as_ref());
-                s += &match ours {
+                s += &match summary(c.key, world) {
                     Some(o) => {
                         let v = if pick == 0 { o.success } else { o.spl };
-                        format!(" **{v:.3}** / {p:.3}{} |", if v >= p { "" } else { " (short)" })
+                        if v >= p { format!(" **{v:.3}** / {p:.3} |") } else { format!(" {v:.3} / {p:.3} (short) |") }
                     }
                     None => format!(" not trained / {p:.3} |"),
                 };
             }
             s.push('\n');
         }
+    }
+    let additions: Vec<String> = cells
+        .iter()
+        .filter(|c| column(&c.agent).is_some_and(|col| col.runs.is_some() && !col.paper_design) && c.summary.is_some())
+        .map(|c| format!("{} {}: {}", c.world, label(&c.agent), if c.beyond_paper.is_empty() { "nothing" } else { &c.beyond_paper }))
+        .collect();
+    if !additions.is_empty() {
+        s += &format!("\nWhat the columns beyond the paper add: {}.\n", additions.join("; "));
     }
     if cells.iter().any(|c| c.agent == "frontier" && c.summary.is_some()) {
         s += "\nBeyond the paper, a yardstick that is not learned: the frontier explorer (`hrlnav eval --agent frontier`) maps everything its lidar \
@@ -205,7 +254,7 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
     let bands = cells.iter().filter_map(|c| c.summary.as_ref()).map(|o| &o.by_distance).next();
     if let Some(bands) = bands {
         s += "\n## Success by geodesic start–target distance\n\
-            \nSuccess rate (trials) per band; one row per trial is in `trials/<agent>-<env>.csv` beside this file.\n\n| env | agent |";
+            \nSuccess rate (trials) per band; one row per trial is in `trials/<column>-<env>.csv` beside this file.\n\n| env | agent |";
         for b in bands {
             s += &format!(" {} |", b.label());
         }

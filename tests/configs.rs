@@ -101,9 +101,16 @@ impl<T> UnwrapOrErr<T> for anyhow::Result<T> {
 fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     let configs = root().join("configs");
     // (file, [L1, L2, L3] floats beside the latents) for the hierarchy, the flat agent's.
-    let (rooms, mazes) = ([3, 2 * 16 + 2, 16], [3, 16 + 2, 2 * 8 + 3]);
-    let hrl =
-        [("rooms-hrl.toml", rooms), ("rooms-hrl-fast.toml", rooms), ("rooms-hrl-gpu.toml", rooms), ("mazes-hrl.toml", mazes), ("mazes-hrl-fast.toml", mazes)];
+    let (rooms, mazes, paper) = ([3, 2 * 16 + 2, 16], [3, 16 + 2, 2 * 8 + 3], [3, 2, 0]);
+    let hrl = [
+        ("rooms-hrl.toml", rooms),
+        ("rooms-hrl-fast.toml", rooms),
+        ("rooms-hrl-gpu.toml", rooms),
+        ("mazes-hrl.toml", mazes),
+        ("mazes-hrl-fast.toml", mazes),
+        ("rooms-hrl-paper.toml", paper),
+        ("mazes-hrl-paper.toml", paper),
+    ];
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(cfg.run.agent, AgentKind::Hrl, "{file}");
@@ -127,13 +134,30 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         }
         assert_eq!((r.sim.world.kind, &r.run.schedule), (d.sim.world.kind, &d.run.schedule), "{recipe}: world and curriculum");
     }
-    let flat = [("rooms-flat.toml", 4), ("mazes-flat.toml", 4), ("rooms-flat-lidar.toml", 4 + 16), ("mazes-flat-lidar.toml", 4 + 16)];
+    let flat = [
+        ("rooms-flat.toml", 4),
+        ("mazes-flat.toml", 4),
+        ("rooms-flat-lidar.toml", 4 + 16),
+        ("mazes-flat-lidar.toml", 4 + 16),
+        ("rooms-flat-paper.toml", 4),
+        ("mazes-flat-paper.toml", 4),
+    ];
     for (file, dim) in flat {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(cfg.run.agent, AgentKind::Flat, "{file}");
         let layout = flat_layout(0, cfg.run.flat.lidar_sectors, cfg.run.flat.lidar_range);
         layout.validate_sensor(beams(&cfg)).unwrap();
         assert_eq!(layout.dim(), dim, "{file}");
+    }
+    // The paper's design adds nothing, a collision ends its training episodes, and it trains
+    // on the embedded defaults' (calibrated) worlds.
+    for file in ["rooms-hrl-paper.toml", "mazes-hrl-paper.toml", "rooms-flat-paper.toml", "mazes-flat-paper.toml"] {
+        let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
+        assert_eq!(hrlnav::report::beyond_paper(&cfg.run, None), "", "{file}");
+        assert!(cfg.run.train.collisions_end_episodes, "{file}");
+        let defaults = hrlnav::config::Config::default().world;
+        let kind = cfg.sim.world.kind;
+        assert_eq!(cfg.sim.world.min_start_distance(kind), defaults.min_start_distance(kind), "{file}: the calibrated worlds");
     }
     // Every agent config in configs/ is one of those.
     let mut agents: Vec<String> = std::fs::read_dir(&configs)

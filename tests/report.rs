@@ -13,44 +13,58 @@ fn summary(agent: &str, world: &str, successes: usize, trials: usize) -> Summary
 }
 
 #[test]
-fn the_table_puts_ours_beside_the_paper_and_marks_shortfalls() {
+fn the_table_puts_both_designs_beside_the_paper_and_bolds_only_what_reaches_it() {
+    let cell = |agent: &str, world: &str, run: Option<&str>, beyond: &str, s: Option<Summary>| Cell {
+        agent: agent.into(),
+        world: world.into(),
+        run: run.map(Into::into),
+        beyond_paper: beyond.into(),
+        summary: s,
+    };
     let cells = vec![
-        Cell { agent: "random".into(), world: "rooms".into(), run: None, beyond_paper: String::new(), summary: Some(summary("random", "rooms", 1, 10)) },
-        Cell {
-            agent: "hrl".into(),
-            world: "rooms".into(),
-            run: Some("results/hrl/rooms".into()),
-            beyond_paper: "safety filter (3 cm)".into(),
-            summary: Some(summary("hrl", "rooms", 5, 10)),
-        },
-        Cell { agent: "flat".into(), world: "mazes".into(), run: Some("results/flat/mazes".into()), beyond_paper: String::new(), summary: None },
-        Cell {
-            agent: "frontier".into(),
-            world: "mazes".into(),
-            run: None,
-            beyond_paper: hrlnav::report::FRONTIER.into(),
-            summary: Some(summary("frontier", "mazes", 8, 10)),
-        },
+        cell("random", "rooms", None, "", Some(summary("random", "rooms", 1, 10))),
+        cell("hrl-paper", "rooms", Some("results/hrl-paper/rooms"), "", Some(summary("hrl", "rooms", 10, 10))),
+        cell("hrl", "rooms", Some("results/hrl/rooms"), "safety filter (3 cm)", Some(summary("hrl", "rooms", 5, 10))),
+        cell("flat", "mazes", Some("results/flat/mazes"), "", None),
+        cell("frontier", "mazes", None, hrlnav::report::FRONTIER, Some(summary("frontier", "mazes", 8, 10))),
     ];
     let md = table_md(&cells, "cargo run --release -- report");
     let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
-    let rooms_success = row("| rooms | success |");
-    // Random walker 0.1 beats the paper's 0.016 (no mark); the hierarchy's 0.5 is short of 0.969.
-    assert!(rooms_success.contains("**0.100** / 0.016 |"), "{rooms_success}");
-    assert!(rooms_success.contains("**0.500** / 0.969 (short)"), "{rooms_success}");
-    assert!(rooms_success.contains("not trained / 0.664"), "the flat rooms cell has no run: {rooms_success}");
+    let header = row("| env | metric |");
+    let order = ["random walker", "flat, paper's design", "hierarchical, paper's design", "flat, beyond the paper", "hierarchical, beyond the paper"];
+    let at: Vec<usize> = order.iter().map(|l| header.find(&format!(" {l} (ours / paper) |")).unwrap_or_else(|| panic!("{l}: {header}"))).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "the paper's design comes first: {header}");
+    let rooms_success: Vec<String> = row("| rooms | success |").split('|').map(|c| c.trim().to_string()).collect();
+    // Cells: "", env, metric, then the five columns.
+    assert_eq!(rooms_success[3], "**0.100** / 0.016", "the random walker's 0.1 reaches the paper's 0.016");
+    assert_eq!(rooms_success[4], "not trained / 0.664");
+    assert_eq!(rooms_success[5], "**1.000** / 0.969");
+    assert_eq!(rooms_success[7], "0.500 / 0.969 (short)", "short of the paper: not bold");
     // SPL of a success with path 2 m against a shortest 1 m is 0.5 per success.
-    assert!(row("| rooms | SPL |").contains("**0.250** / 0.782 (short)"));
+    assert!(row("| rooms | SPL |").contains("| 0.250 / 0.782 (short) |"));
     assert!(row("| mazes | success |").contains("not trained / 0.342"));
     assert!(md.contains("Every cell: 10 trials, evaluation seeds 1000000…1000009"), "the trials are stated: {md}");
-    assert!(row("| rooms | hierarchical |").contains("| safety filter (3 cm) | 0.500 |"), "{md}");
+    assert!(md.contains("What the columns beyond the paper add: rooms hierarchical, beyond the paper: safety filter (3 cm)."), "{md}");
+    assert!(row("| rooms | hierarchical, beyond the paper |").contains("| safety filter (3 cm) | 0.500 |"), "{md}");
     // Every summary's trials lie 1 m from the target: all in the first band.
     assert!(md.contains("| env | agent | 0-5 m | 5-10 m | 10-15 m | 15-20 m | 20+ m |\n"), "{md}");
-    assert!(md.contains("| rooms | hierarchical | 0.500 (10) | — | — | — | — |\n"), "{md}");
+    assert!(md.contains("| rooms | hierarchical, paper's design | 1.000 (10) | — | — | — | — |\n"), "{md}");
     // The explorer has no paper cell: a Details row and a sentence, no column of Table 1.
     assert!(row("| mazes | frontier explorer | — | not learned").contains("| 0.800 | 0.400 |"), "{md}");
-    assert!(md.contains("yardstick that is not learned") && !row("| env | metric |").contains("frontier"), "{md}");
+    assert!(md.contains("yardstick that is not learned") && !header.contains("frontier"), "{md}");
     assert_eq!(PAPER.len(), 6);
+}
+
+#[test]
+fn a_paper_design_run_that_adds_anything_is_refused_before_it_is_evaluated() {
+    let results = std::env::temp_dir().join(format!("hrlnav-report-paper-{}", std::process::id()));
+    let dir = results.join("hrl-paper/rooms");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("config.toml"), "agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\n").unwrap();
+    let req = hrlnav::report::ReportRequest { results: results.clone(), trials: Some(1), seed: None, out: results.join("table.md"), shield_margin: Some(0.03) };
+    let err = format!("{:#}", hrlnav::report::run(&req).unwrap_err());
+    assert!(err.contains("hrl-paper/rooms: the paper's design adds nothing, but this run has: L2 sees 16 lidar sectors"), "{err}");
+    assert!(!results.join("table.md").exists());
 }
 
 #[test]

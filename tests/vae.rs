@@ -76,6 +76,33 @@ fn a_damaged_dataset_is_a_clear_error_naming_the_file() {
 }
 
 #[test]
+fn a_wall_drawn_one_row_off_counts_for_the_tolerant_iou_only() {
+    let s = 16;
+    let cells = s * s;
+    let mut grid = vec![FREE; GRID_CHANNELS * cells];
+    let mut logits = vec![0.0f32; LOGIT_CHANNELS * cells];
+    logits[..cells].fill(1.0);
+    logits[3 * cells..].fill(-1.0);
+    for x in 2..12 {
+        grid[5 * s + x] = OCCUPIED; // a wall along row 5
+        logits[2 * cells + 6 * s + x] = 5.0; // drawn along row 6
+    }
+    let mut q = Quality::default();
+    q.add(&grid, &logits, s);
+    assert_eq!(q.occupied_iou(), Some(0.0));
+    assert_eq!(q.occupied_iou_1cell(), Some(1.0));
+    // Two rows off is a miss and a stray line.
+    let mut far_off = logits.clone();
+    for x in 2..12 {
+        far_off[2 * cells + 6 * s + x] = 0.0;
+        far_off[2 * cells + 7 * s + x] = 5.0;
+    }
+    let mut q = Quality::default();
+    q.add(&grid, &far_off, s);
+    assert_eq!(q.occupied_iou_1cell(), Some(0.0));
+}
+
+#[test]
 fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     // 16×16 grid: truth has 4 occupied cells and 2 target cells; the reconstruction marks
     // 3 of those occupied plus 2 others, and one target cell plus one wrong one.
@@ -101,6 +128,8 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     q.add(&grid, &logits, s);
     assert_eq!(q.grids, 1);
     assert_eq!(q.occupied_iou(), Some(3.0 / 6.0));
+    // Cell 3 has drawn cell 2 beside it; 10 and 11 are more than a cell from any wall.
+    assert_eq!(q.occupied_iou_1cell(), Some(4.0 / 6.0));
     assert_eq!(q.target_recall(), Some(0.5));
     assert_eq!(q.target_precision(), Some(0.5));
     assert_eq!(q.cell_accuracy(), Some((cells - 3) as f64 / cells as f64));

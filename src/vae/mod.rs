@@ -61,14 +61,23 @@ pub struct VaeConfig {
     pub size: usize,
     /// Latent dimensions (far 32, near 8: the paper's "four times smaller").
     pub latent: usize,
-    /// Output channels of the four stride-2 encoder convolutions; the decoder mirrors them.
+    /// Output channels of the four stride-2 encoder convolutions.
     pub channels: Vec<usize>,
+    /// Input channels of the four transposed decoder convolutions, listed as `channels` is (the
+    /// first feeds the last, full-size layer); leave out to mirror the encoder. Only training
+    /// and the quality figures decode, so a wide decoder costs the agents nothing.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decoder_channels: Option<Vec<usize>>,
     /// Side of every (transposed) convolution's kernel, even: 4 overlaps neighbours (NavRep),
     /// 2 tiles the input and costs a quarter of the multiplies.
     pub kernel: usize,
     /// Free-bits floor of the KL term, nats per latent dimension (NavRep: 0.5): below it the
     /// KL has no gradient, so the latent keeps that much information for free.
     pub kl_tolerance: f32,
+    /// Weight of the KL term (β-VAE; 1 is the plain VAE): below 1 the latent may carry more
+    /// of the walls' exact course, which the agents read from `μ` and never sample.
+    #[serde(default = "one")]
+    pub kl_weight: f32,
     /// Weight of an occupied cell's cross-entropy against a free or unknown one's. Walls are
     /// one-cell lines between free and unknown space; unweighted, a decoder unsure of a wall's
     /// exact cell draws the free-unknown edge and no wall at all.
@@ -76,6 +85,10 @@ pub struct VaeConfig {
     /// Weight of a target cell's cross-entropy against a non-target cell's: the pole fills
     /// about one cell in thousands, and unweighted it is cheaper to never draw it.
     pub target_weight: f32,
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 impl VaeConfig {
@@ -86,6 +99,10 @@ impl VaeConfig {
             self.channels.len() == CONV_LAYERS && self.channels.iter().all(|&c| c > 0),
             "field `model.channels` must list {CONV_LAYERS} positive widths"
         );
+        if let Some(d) = &self.decoder_channels {
+            anyhow::ensure!(d.len() == CONV_LAYERS && d.iter().all(|&c| c > 0), "field `model.decoder_channels` must list {CONV_LAYERS} positive widths");
+        }
+        anyhow::ensure!(self.kl_weight > 0.0 && self.kl_weight.is_finite(), "field `model.kl_weight` must be > 0");
         anyhow::ensure!(self.kernel >= 2 && self.kernel.is_multiple_of(2), "field `model.kernel` must be even and >= 2, got {}", self.kernel);
         anyhow::ensure!(self.kl_tolerance >= 0.0, "field `model.kl_tolerance` must be >= 0");
         anyhow::ensure!(self.occupied_weight > 0.0, "field `model.occupied_weight` must be > 0");
@@ -103,6 +120,11 @@ impl VaeConfig {
         self.channels[CONV_LAYERS - 1] * self.base() * self.base()
     }
 
+    /// The decoder's widths, as `channels` lists the encoder's.
+    fn decoder_widths(&self) -> &[usize] {
+        self.decoder_channels.as_deref().unwrap_or(&self.channels)
+    }
+
     /// A fresh VAE whose initial weights are drawn from `rng` (see [`SeededInit`]).
     pub fn init_seeded(&self, device: &Device, rng: &mut Pcg64Mcg) -> Vae {
         self.init(device).map(&mut SeededInit { rng })
@@ -118,17 +140,18 @@ impl VaeConfig {
             .windows(2)
             .map(|w| Conv2dConfig::new([w[0], w[1]], k).with_stride([2, 2]).with_padding(PaddingConfig2d::Explicit(pad, pad, pad, pad)).init(device))
             .collect();
-        let mut back: Vec<usize> = widths.iter().rev().copied().collect();
-        *back.last_mut().expect("five widths") = LOGIT_CHANNELS;
+        let mut back: Vec<usize> = self.decoder_widths().iter().rev().copied().collect();
+        back.push(LOGIT_CHANNELS);
         let decoder = back.windows(2).map(|w| ConvTranspose2dConfig::new([w[0], w[1]], k).with_stride([2, 2]).with_padding([pad, pad]).init(device)).collect();
+        let base_channels = back[0];
         Vae {
             encoder,
             mu: LinearConfig::new(self.flat(), self.latent).init(device),
             log_var: LinearConfig::new(self.flat(), self.latent).init(device),
-            decoder_in: LinearConfig::new(self.latent, self.flat()).init(device),
+            decoder_in: LinearConfig::new(self.latent, base_channels * self.base() * self.base()).init(device),
             decoder,
             base: self.base(),
-            base_channels: self.channels[CONV_LAYERS - 1],
+            base_channels,
         }
     }
 }
@@ -190,7 +213,7 @@ pub struct VaeLoss {
     pub recon: Tensor<1>,
     /// KL divergence from the unit Gaussian, summed over latent dimensions: `[1]`.
     pub kl: Tensor<1>,
-    /// `recon + max(kl, kl_tolerance · z)`: `[1]`.
+    /// `recon + kl_weight · max(kl, kl_tolerance · z)`: `[1]`.
     pub total: Tensor<1>,
 }
 
@@ -252,7 +275,7 @@ pub fn loss(out: &VaeOutput, grids: Tensor<4>, cfg: &VaeConfig) -> VaeLoss {
     let recon = (cross_entropy + target_ce).div_scalar(n as f32);
     let lv = out.log_var.clone();
     let kl = (lv.clone().exp() + out.mu.clone().square() - lv - 1.0).sum().mul_scalar(0.5).div_scalar(n as f32);
-    let total = recon.clone() + kl.clone().clamp_min(cfg.kl_tolerance * cfg.latent as f32);
+    let total = recon.clone() + kl.clone().clamp_min(cfg.kl_tolerance * cfg.latent as f32).mul_scalar(cfg.kl_weight);
     VaeLoss { recon, kl, total }
 }
 
@@ -264,6 +287,11 @@ pub struct Quality {
     pub grids: usize,
     occupied_both: u64,
     occupied_either: u64,
+    /// Occupied input cells with an occupied reconstructed cell within one cell (8-neighbourhood).
+    occupied_found_1cell: u64,
+    occupied_true: u64,
+    /// Occupied reconstructed cells with no occupied input cell within one cell.
+    occupied_stray_1cell: u64,
     target_true: u64,
     target_predicted: u64,
     target_both: u64,
@@ -278,7 +306,21 @@ impl Quality {
         assert_eq!(grids.len() % (GRID_CHANNELS * cells), 0, "grids are [N, 2, S, S]");
         let n = grids.len() / (GRID_CHANNELS * cells);
         assert_eq!(logits.len(), n * LOGIT_CHANNELS * cells, "logits are [N, 4, S, S]");
+        let (mut truth_occ, mut pred_occ) = (vec![false; cells], vec![false; cells]);
         for (g, l) in grids.chunks_exact(GRID_CHANNELS * cells).zip(logits.chunks_exact(LOGIT_CHANNELS * cells)) {
+            for c in 0..cells {
+                truth_occ[c] = occupancy_class(g[c]) == 2;
+                pred_occ[c] = decoded_cell(l, cells, c).0 == 2;
+            }
+            for c in 0..cells {
+                if truth_occ[c] {
+                    self.occupied_true += 1;
+                    self.occupied_found_1cell += any_within_one_cell(&pred_occ, size, c) as u64;
+                }
+                if pred_occ[c] {
+                    self.occupied_stray_1cell += !any_within_one_cell(&truth_occ, size, c) as u64;
+                }
+            }
             for c in 0..cells {
                 let truth = occupancy_class(g[c]);
                 let (predicted, p_tgt) = decoded_cell(l, cells, c);
@@ -306,6 +348,15 @@ impl Quality {
         Self::ratio(self.occupied_both, self.occupied_either)
     }
 
+    /// Occupied IoU where a wall drawn one cell off counts as found: occupied input cells with
+    /// an occupied reconstructed cell in their 3×3 neighbourhood, over all occupied input cells
+    /// plus the reconstructed occupied cells with none in theirs. 1 exactly when every wall is
+    /// drawn and nothing is drawn more than a cell from a wall; a blurred wall three cells
+    /// thick still scores 1 (the strict [`Quality::occupied_iou`] does not).
+    pub fn occupied_iou_1cell(&self) -> Option<f64> {
+        Self::ratio(self.occupied_found_1cell, self.occupied_true + self.occupied_stray_1cell)
+    }
+
     /// Target cells of the input that the reconstruction marks as target.
     pub fn target_recall(&self) -> Option<f64> {
         Self::ratio(self.target_both, self.target_true)
@@ -319,6 +370,17 @@ impl Quality {
     pub fn cell_accuracy(&self) -> Option<f64> {
         Self::ratio(self.cells_right, self.cells)
     }
+}
+
+/// Whether `grid` (`size × size`, row-major) is set in cell `c` or one of its 8 neighbours.
+fn any_within_one_cell(grid: &[bool], size: usize, c: usize) -> bool {
+    let (x, y) = ((c % size) as isize, (c / size) as isize);
+    (-1..=1).any(|dy| {
+        (-1..=1).any(|dx| {
+            let (nx, ny) = (x + dx, y + dy);
+            (0..size as isize).contains(&nx) && (0..size as isize).contains(&ny) && grid[ny as usize * size + nx as usize]
+        })
+    })
 }
 
 /// The reconstruction of cell `c` from one grid's logits `[4, S, S]` (`cells = S²`): its

@@ -107,6 +107,9 @@ pub struct Evaluation {
     pub kl: f64,
     /// `None` (JSON `null`) where nothing was counted: no occupied cell, no target.
     pub occupied_iou: Option<f64>,
+    /// [`super::Quality::occupied_iou_1cell`]: a wall drawn one cell off counts as found.
+    #[serde(default)]
+    pub occupied_iou_1cell: Option<f64>,
     pub target_recall: Option<f64>,
     pub target_precision: Option<f64>,
     pub cell_accuracy: Option<f64>,
@@ -136,6 +139,7 @@ pub fn evaluate(vae: &Vae, cfg: &VaeConfig, grids: &[f32], device: &Device) -> E
         recon_loss: recon / n.max(1) as f64,
         kl: kl / n.max(1) as f64,
         occupied_iou: quality.occupied_iou(),
+        occupied_iou_1cell: quality.occupied_iou_1cell(),
         target_recall: quality.target_recall(),
         target_precision: quality.target_precision(),
         cell_accuracy: quality.cell_accuracy(),
@@ -303,19 +307,20 @@ impl VaeTrainer {
 
     fn metrics_csv(&self) -> String {
         let mut s = String::from(
-            "epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_target_recall,val_target_precision,val_cell_accuracy,wall_s,grids_per_sec\n",
+            "epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_occupied_iou_1cell,val_target_recall,val_target_precision,val_cell_accuracy,wall_s,grids_per_sec\n",
         );
         for h in &self.history {
             let v = &h.validation;
             let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:.4}"));
             s += &format!(
-                "{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.1},{:.1}\n",
+                "{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{:.1},{:.1}\n",
                 h.epoch,
                 h.train_recon,
                 h.train_kl,
                 v.recon_loss,
                 v.kl,
                 opt(v.occupied_iou),
+                opt(v.occupied_iou_1cell),
                 opt(v.target_recall),
                 opt(v.target_precision),
                 opt(v.cell_accuracy),
