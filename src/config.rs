@@ -368,7 +368,7 @@ impl Config {
     /// This config with the embedded defaults' task sections, its world family kept.
     pub fn with_default_task(&self) -> Config {
         let mut defaults = toml::Table::try_from(Config::default()).expect("a config serialises to TOML");
-        defaults.retain(|k, _| TASK_SECTIONS.contains(&k.as_ref()));
+        defaults.retain(|k, _| TASK_SECTIONS.contains(&k));
         let mut cfg = self.with_task(defaults, "<embedded defaults>").expect("the defaults' task fits any valid config");
         cfg.world.kind = self.world.kind;
         cfg
