@@ -195,6 +195,10 @@ enum Command {
         /// Total epochs, overriding `train.epochs` (also when resuming).
         #[arg(long)]
         epochs: Option<usize>,
+        /// Learning rate from here on, overriding `train.learning_rate` (also when resuming,
+        /// to lower it for the last epochs; the checkpoint records it).
+        #[arg(long)]
+        learning_rate: Option<f64>,
     },
     /// Reconstruction quality of a VAE on grids from worlds not seen in training.
     VaeEval {
@@ -336,8 +340,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::CollectGrids { config, env, samples, seed, out } => {
             println!("{}", crate::vae::command::collect_grids(config.as_deref(), &env, samples, seed, &out)?);
         }
-        Command::TrainVae { grid, data, out, config, resume, epochs } => {
-            let req = TrainVaeRequest { grid, data, out, config, resume, epochs };
+        Command::TrainVae { grid, data, out, config, resume, epochs, learning_rate } => {
+            let req = TrainVaeRequest { grid, data, out, config, resume, epochs, learning_rate };
             println!("{}", crate::vae::command::train_vae(&req, &burn::tensor::Device::flex(), |line| println!("{line}"))?);
         }
         Command::VaeEval { grid, weights, data, config, samples, seed, png, json } => {

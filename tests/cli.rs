@@ -185,7 +185,7 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("96 grids (rooms, mazes)"));
     let cfg = dir.join("tiny.toml");
-    std::fs::write(&cfg, "[model]\nchannels = [4, 4, 8, 8]\n[train]\nepochs = 1\nbatch = 32\n").unwrap();
+    std::fs::write(&cfg, "[model]\nlatent = 8\nchannels = [4, 4, 8, 8]\ndecoder_channels = [4, 4, 8, 8]\n[train]\nepochs = 1\nbatch = 32\n").unwrap();
     let run = dir.join("run");
     let train =
         |extra: &[&str]| hrlnav(&[&["train-vae", "--grid", "near", "--data", data.to_str().unwrap(), "--out", run.to_str().unwrap()][..], extra].concat());
@@ -193,8 +193,10 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("after 1 epochs"));
     assert!(is_png(&run.join("loss.png")));
-    let out = train(&["--resume", "--epochs", "2"]);
+    let out = train(&["--resume", "--epochs", "2", "--learning-rate", "0.0005"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(resolved.contains("learning_rate = 0.0005"), "the lowered rate is recorded: {resolved}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("epoch   2:"), "{}", String::from_utf8_lossy(&out.stdout));
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 3, "header and two epochs");
 

@@ -25,6 +25,8 @@ fn grids(samples: usize, seed: u64) -> GridSet {
 fn tiny() -> VaeTrainConfig {
     let mut cfg = VaeTrainConfig::load(GridKind::Near, None).unwrap();
     cfg.model.channels = vec![4, 4, 8, 8];
+    // A decoder wider than the encoder, as the shipped ones.
+    cfg.model.decoder_channels = Some(vec![4, 8, 8, 16]);
     cfg.train.batch = 32;
     cfg.train.learning_rate = 3e-3;
     cfg.train.validation_share = 0.2;
@@ -57,6 +59,10 @@ fn datasets_round_trip_exactly_through_bytes_and_files() {
 
 #[test]
 fn collection_is_deterministic_and_sees_the_target_in_a_fair_share() {
+    // The shipped VAEs' data comes from the worlds before calibration, whose starts near the
+    // target show it in the near grid (the calibrated ones keep starts 1.5 m and more away).
+    let cfg = Config::load(Some(std::path::Path::new("configs/worlds-uncalibrated.toml"))).unwrap();
+    let grids = |n, seed| collect(&cfg, &[WorldKind::Rooms, WorldKind::Mazes], n, seed, &CollectSettings::default(), |_| {}).unwrap();
     let (a, b) = (grids(400, 9), grids(400, 9));
     assert!(a == b, "the same seed collected different grids");
     assert!(a.far != grids(400, 10).far, "another seed collected the same grids");
@@ -147,7 +153,7 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
 #[test]
 fn shapes_follow_the_configs() {
     let device = Device::flex();
-    for (kind, size, latent) in [(GridKind::Far, 64, 32), (GridKind::Near, 32, 8)] {
+    for (kind, size, latent) in [(GridKind::Far, 64, 64), (GridKind::Near, 32, 16)] {
         let cfg = VaeTrainConfig::load(kind, None).unwrap().model;
         assert_eq!((cfg.size, cfg.latent), (size, latent));
         let vae = cfg.init(&device);
@@ -236,20 +242,24 @@ fn bad_configs_and_weights_are_clear_errors() {
 /// Occupied IoU the shipped weights must reach on fresh worlds. They measure 0.25 (far) and
 /// 0.28 (near) on 4000 grids (README); a model that has not learnt the walls scores near 0
 /// (checked below).
-const SHIPPED_MIN_IOU: [(GridKind, f64); 2] = [(GridKind::Far, 0.15), (GridKind::Near, 0.15)];
+/// Least occupied IoU, strict and with a wall one cell off counting as found, of the shipped
+/// weights on fresh grids (vae-eval's 4000: far 0.434 / 0.827, near 0.529 / 0.876).
+const SHIPPED_MIN_IOU: [(GridKind, f64, f64); 2] = [(GridKind::Far, 0.38, 0.78), (GridKind::Near, 0.45, 0.8)];
 
 #[test]
 fn the_shipped_weights_reconstruct_grids_of_unseen_worlds() {
     let device = Device::flex();
     // Seeds far from the training data's (0) and the README's evaluation (1,000,000).
     let set = grids(600, 2_000_000);
-    for (kind, min_iou) in SHIPPED_MIN_IOU {
+    for (kind, min_iou, min_iou_1cell) in SHIPPED_MIN_IOU {
         let shipped = TrainedVae::shipped(kind, &device).unwrap();
         assert_eq!(shipped.grid, kind);
         let x = set.batch(kind, &(0..set.len()).collect::<Vec<_>>());
         let q = evaluate(&shipped.vae, &shipped.config, &x, &device);
         let iou = q.occupied_iou.unwrap();
         assert!(iou >= min_iou, "{} shipped VAE: occupied IoU {iou:.3} < {min_iou}", kind.name());
+        let tolerant = q.occupied_iou_1cell.unwrap();
+        assert!(tolerant >= min_iou_1cell, "{} shipped VAE: occupied IoU one cell off {tolerant:.3} < {min_iou_1cell}", kind.name());
         let untrained = shipped.config.init_seeded(&device, &mut rand_pcg::Pcg64Mcg::new(7));
         let u = evaluate(&untrained, &shipped.config, &x, &device);
         assert!(u.occupied_iou.unwrap_or(0.0) < min_iou, "the threshold cannot tell an untrained VAE ({:?}) apart", u.occupied_iou);

@@ -47,6 +47,8 @@ pub struct TrainVaeRequest {
     pub resume: bool,
     /// Total epochs, overriding `train.epochs` (also when resuming).
     pub epochs: Option<usize>,
+    /// Overrides `train.learning_rate` from the next epoch on (also when resuming).
+    pub learning_rate: Option<f64>,
 }
 
 /// `hrlnav train-vae`: trains epoch by epoch on `device`, saving the run folder after each;
@@ -62,6 +64,10 @@ pub fn train_vae(req: &TrainVaeRequest, device: &Device, mut on_epoch: impl FnMu
         trainer.cfg.grid.name(),
         req.grid.name()
     );
+    if let Some(lr) = req.learning_rate {
+        anyhow::ensure!(lr > 0.0 && lr.is_finite(), "--learning-rate must be > 0, got {lr}");
+        trainer.cfg.train.learning_rate = lr;
+    }
     let total = req.epochs.unwrap_or(trainer.cfg.train.epochs);
     let per_epoch = trainer.split(&set).0.len() as u64;
     while trainer.epoch < total {
