@@ -83,7 +83,8 @@ pub fn train_vae(req: &TrainVaeRequest, device: &Device, mut on_epoch: impl FnMu
 fn epoch_line(log: &EpochLog) -> String {
     let v = &log.validation;
     format!(
-        "epoch {:>3}: train recon {:.2} kl {:.2} | validation recon {:.2} kl {:.2}, occupied IoU {} (one cell off: {}), target recall {} (precision {}) | {:.0} grids/s",
+        "epoch {:>3}: train recon {:.2} kl {:.2} | validation recon {:.2} kl {:.2}, occupied IoU {} (one cell off: {}), \
+         target recall {} (precision {}) | {:.0} grids/s",
         log.epoch,
         log.train_recon,
         log.train_kl,
@@ -129,8 +130,8 @@ impl VaeEvalReport {
     pub fn table(&self) -> String {
         let e = &self.eval;
         format!(
-            "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  ... one cell off  {}\n  target recall     {} ({} grids with a target)\n  target precision  {}\
-                \n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
+            "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  ... one cell off  {}\n  target recall     {} ({} grids with a target)\
+                \n  target precision  {}\n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
             self.grid,
             self.latent,
             e.samples,

@@ -307,7 +307,8 @@ impl VaeTrainer {
 
     fn metrics_csv(&self) -> String {
         let mut s = String::from(
-            "epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_occupied_iou_1cell,val_target_recall,val_target_precision,val_cell_accuracy,wall_s,grids_per_sec\n",
+            "epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_occupied_iou_1cell,val_target_recall,val_target_precision,\
+             val_cell_accuracy,wall_s,grids_per_sec\n",
         );
         for h in &self.history {
             let v = &h.validation;
