@@ -18,7 +18,21 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn grids(samples: usize, seed: u64) -> GridSet {
-    collect(&Config::load(None).unwrap(), &[WorldKind::Rooms, WorldKind::Mazes], samples, seed, &CollectSettings::default(), |_| {}).unwrap()
+    grids_in(&Config::load(None).unwrap(), samples, seed)
+}
+
+fn grids_in(cfg: &Config, samples: usize, seed: u64) -> GridSet {
+    collect(cfg, &[WorldKind::Rooms, WorldKind::Mazes], samples, seed, &CollectSettings::default(), |_| {}).unwrap()
+}
+
+/// A free `s × s` grid without a target, and logits that decode every cell as free and not
+/// the target.
+fn blank(s: usize) -> (Vec<f32>, Vec<f32>) {
+    let cells = s * s;
+    let mut logits = vec![0.0f32; LOGIT_CHANNELS * cells];
+    logits[..cells].fill(1.0);
+    logits[3 * cells..].fill(-1.0);
+    (vec![FREE; GRID_CHANNELS * cells], logits)
 }
 
 /// A narrow near VAE that trains in seconds.
@@ -62,7 +76,7 @@ fn collection_is_deterministic_and_sees_the_target_in_a_fair_share() {
     // The shipped VAEs' data comes from the worlds before calibration, whose starts near the
     // target show it in the near grid (the calibrated ones keep starts 1.5 m and more away).
     let cfg = Config::load(Some(std::path::Path::new("configs/worlds-uncalibrated.toml"))).unwrap();
-    let grids = |n, seed| collect(&cfg, &[WorldKind::Rooms, WorldKind::Mazes], n, seed, &CollectSettings::default(), |_| {}).unwrap();
+    let grids = |n, seed| grids_in(&cfg, n, seed);
     let (a, b) = (grids(400, 9), grids(400, 9));
     assert!(a == b, "the same seed collected different grids");
     assert!(a.far != grids(400, 10).far, "another seed collected the same grids");
@@ -85,10 +99,7 @@ fn a_damaged_dataset_is_a_clear_error_naming_the_file() {
 fn a_wall_drawn_one_row_off_counts_for_the_tolerant_iou_only() {
     let s = 16;
     let cells = s * s;
-    let mut grid = vec![FREE; GRID_CHANNELS * cells];
-    let mut logits = vec![0.0f32; LOGIT_CHANNELS * cells];
-    logits[..cells].fill(1.0);
-    logits[3 * cells..].fill(-1.0);
+    let (mut grid, mut logits) = blank(s);
     for x in 2..12 {
         grid[5 * s + x] = OCCUPIED; // a wall along row 5
         logits[2 * cells + 6 * s + x] = 5.0; // drawn along row 6
@@ -114,9 +125,7 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     // 3 of those occupied plus 2 others, and one target cell plus one wrong one.
     let s = 16;
     let cells = s * s;
-    let mut grid = vec![FREE; GRID_CHANNELS * cells];
-    let mut logits = vec![0.0f32; LOGIT_CHANNELS * cells];
-    logits[..cells].fill(1.0); // free wins by default
+    let (mut grid, mut logits) = blank(s);
     for c in [0, 1, 2, 3] {
         grid[c] = OCCUPIED;
     }
@@ -125,9 +134,6 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     }
     grid[cells + 20] = 1.0;
     grid[cells + 21] = 1.0;
-    for c in 0..cells {
-        logits[3 * cells + c] = -1.0;
-    }
     logits[3 * cells + 20] = 2.0;
     logits[3 * cells + 30] = 2.0;
     let mut q = Quality::default();

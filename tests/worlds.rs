@@ -146,9 +146,10 @@ fn the_start_keeps_its_familys_least_distance_from_the_target() {
 
 #[test]
 fn the_curriculum_starts_from_targets_closer_than_the_familys_least_distance() {
-    // The schedule's first bound (configs/train.toml) is below the rooms' 3.75 m.
+    // The schedule's first bound (configs/train.toml), below a least distance of 3.75 m.
     let mut cfg = Config { curriculum: CurriculumConfig { min_geodesic: None, max_geodesic: Some(2.0) }, ..Config::default() };
     cfg.world.rooms.min_start_distance = 3.75;
+    cfg.world.mazes.min_start_distance = 3.75;
     for kind in KINDS {
         for seed in 0..100 {
             let w = world(&cfg, kind, seed);

@@ -309,9 +309,19 @@ impl Quality {
         let (mut truth_occ, mut pred_occ) = (vec![false; cells], vec![false; cells]);
         for (g, l) in grids.chunks_exact(GRID_CHANNELS * cells).zip(logits.chunks_exact(LOGIT_CHANNELS * cells)) {
             for c in 0..cells {
-                truth_occ[c] = occupancy_class(g[c]) == 2;
-                pred_occ[c] = decoded_cell(l, cells, c).0 == 2;
+                let truth = occupancy_class(g[c]);
+                let (predicted, p_tgt) = decoded_cell(l, cells, c);
+                let (t_occ, p_occ) = (truth == 2, predicted == 2);
+                (truth_occ[c], pred_occ[c]) = (t_occ, p_occ);
+                self.occupied_both += (t_occ && p_occ) as u64;
+                self.occupied_either += (t_occ || p_occ) as u64;
+                self.cells_right += (truth == predicted) as u64;
+                let t_tgt = g[cells + c] > 0.5;
+                self.target_true += t_tgt as u64;
+                self.target_predicted += p_tgt as u64;
+                self.target_both += (t_tgt && p_tgt) as u64;
             }
+            // The tolerant counts need the whole grid's occupancy, hence a second pass.
             for c in 0..cells {
                 if truth_occ[c] {
                     self.occupied_true += 1;
@@ -320,18 +330,6 @@ impl Quality {
                 if pred_occ[c] {
                     self.occupied_stray_1cell += !any_within_one_cell(&truth_occ, size, c) as u64;
                 }
-            }
-            for c in 0..cells {
-                let truth = occupancy_class(g[c]);
-                let (predicted, p_tgt) = decoded_cell(l, cells, c);
-                let (t_occ, p_occ) = (truth == 2, predicted == 2);
-                self.occupied_both += (t_occ && p_occ) as u64;
-                self.occupied_either += (t_occ || p_occ) as u64;
-                self.cells_right += (truth == predicted) as u64;
-                let t_tgt = g[cells + c] > 0.5;
-                self.target_true += t_tgt as u64;
-                self.target_predicted += p_tgt as u64;
-                self.target_both += (t_tgt && p_tgt) as u64;
             }
             self.cells += cells as u64;
         }
