@@ -7,11 +7,12 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::bench::BenchRequest;
 use crate::config::{BackendKind, WorldKind};
-use crate::eval::{Agent, EvalRequest, SimChoice};
+use crate::eval::{Agent, EvalRequest, SimChoice, StopRule};
 use crate::render::RenderRequest;
 use crate::report::ReportRequest;
 use crate::rl::train::Td3Request;
 use crate::train::Start;
+use crate::train::p3::TrainP3Request;
 use crate::vae::GridKind;
 use crate::vae::command::{TrainVaeRequest, VaeEvalRequest};
 
@@ -103,6 +104,11 @@ enum Command {
         /// margin, m, when its run trained without one.
         #[arg(long)]
         shield_margin: Option<f32>,
+        /// Who ends an episode at the target: the simulator (the paper's evaluation), or the
+        /// agent's own stop signal (`p3`: the episode ends when it fires, in success only
+        /// within the reach distance).
+        #[arg(long, value_enum, default_value = "simulator")]
+        stop: StopRule,
         #[arg(long)]
         json: bool,
     },
@@ -158,6 +164,9 @@ enum Command {
         /// wgpu on the GPU sensor's own device, grids kept there) or `auto`.
         #[arg(long, value_enum)]
         device: Option<crate::train::device::DeviceKind>,
+        /// Seed of a new run, overriding `train.seed` (the seeds of a study from one config).
+        #[arg(long, conflicts_with = "resume")]
+        seed: Option<u64>,
     },
     /// Records far and near grids from random-walker rollouts, for `train-vae`.
     CollectGrids {
@@ -199,6 +208,14 @@ enum Command {
         /// to lower it for the last epochs; the checkpoint records it).
         #[arg(long)]
         learning_rate: Option<f64>,
+        /// KL weight from here on, overriding `model.kl_weight` (also when resuming, to let the
+        /// latent carry more of the grid in a fine-tuning epoch; the checkpoint records it).
+        #[arg(long)]
+        kl_weight: Option<f32>,
+        /// Weight of wall cells' cross-entropy from here on, overriding `model.occupied_weight`
+        /// (also when resuming; it sets how sure the decoder must be to draw a wall).
+        #[arg(long)]
+        occupied_weight: Option<f32>,
     },
     /// Reconstruction quality of a VAE on grids from worlds not seen in training.
     VaeEval {
@@ -224,6 +241,47 @@ enum Command {
         png: Option<PathBuf>,
         #[arg(long)]
         json: bool,
+    },
+    /// Trains a hierarchy's target detector `p3` again on what the frozen hierarchy sees
+    /// (src/train/p3.rs) and writes it to the run folder's `p3.bpk`, which replaces the one in
+    /// `policy.bpk`; prints its precision and recall on the validation episodes.
+    TrainP3 {
+        /// The hierarchy's run folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// Beyond the paper: the target's nearest return in this many sectors of the scan joins
+        /// the far latent (0: the far latent alone, the paper's inputs).
+        #[arg(long, default_value_t = 1)]
+        target_sectors: usize,
+        /// Range those returns are cut to, m.
+        #[arg(long, default_value_t = 1.0)]
+        target_range: f32,
+        /// Leave out the far latent (the paper's input): the target's returns alone.
+        #[arg(long)]
+        no_far_latent: bool,
+        #[arg(long, default_value_t = 1000)]
+        episodes: usize,
+        /// First training seed: away from validation's (2000000) and the table's (1000000).
+        #[arg(long, default_value_t = 3_000_000)]
+        seed: u64,
+        #[arg(long, default_value_t = 300)]
+        validation_episodes: usize,
+        #[arg(long, default_value_t = 2_000_000)]
+        validation_seed: u64,
+        /// Adam steps of `hrl.p3.batch_size` samples, half of them positive.
+        #[arg(long, default_value_t = 20_000)]
+        updates: usize,
+        #[arg(long, default_value_t = 64)]
+        envs: usize,
+        /// Measure only; do not write `p3.bpk`.
+        #[arg(long)]
+        dry_run: bool,
+    },
+    /// The paper's Fig. 4 (the top layer trained alone, src/fig4.rs): `<runs>/fig4.png` and
+    /// `<runs>/table.md` from the run folders `<runs>/<setup>/<world>/seed<k>/`.
+    Fig4 {
+        #[arg(long, default_value = "results/fig4")]
+        runs: PathBuf,
     },
     /// The paper's Table 1 beside ours: the random walker, the flat agent and the hierarchy
     /// in rooms and mazes, success and SPL, every cell evaluated on the same trials; writes
@@ -307,15 +365,22 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", report.table());
             }
         }
-        Command::Eval { common, agent, run, trials, seed, envs, png, trials_csv, shield_margin, json } => {
-            let summary =
-                crate::eval::evaluate(&EvalRequest { agent, sim: common.sim(), run, trials, seed, envs, png, trials_csv, shield_margin, quiet: json })?;
+        Command::Eval { common, agent, run, trials, seed, envs, png, trials_csv, shield_margin, stop, json } => {
+            let req = EvalRequest { agent, sim: common.sim(), run, trials, seed, envs, png, trials_csv, shield_margin, stop, quiet: json };
+            let summary = crate::eval::evaluate(&req)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);
             } else {
                 println!("{}", summary.table());
             }
         }
+        Command::TrainP3 { run, target_sectors, target_range, no_far_latent, episodes, seed, validation_episodes, validation_seed, updates, envs, dry_run } => {
+            let far_latent = !no_far_latent;
+            let req =
+                TrainP3Request { run, target_sectors, target_range, far_latent, episodes, seed, validation_episodes, validation_seed, updates, envs, dry_run };
+            println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?);
+        }
+        Command::Fig4 { runs } => println!("{}\n{}: written", crate::fig4::write(&runs)?, runs.join("fig4.png").display()),
         Command::Report { results, trials, seed, out, shield_margin } => {
             let table = crate::report::run(&ReportRequest { results, trials, seed, out: out.clone(), shield_margin })?;
             println!("{table}\n{}: written, with the evaluations in {}", out.display(), out.with_extension("json").display());
@@ -326,13 +391,13 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{drawn}");
             }
         }
-        Command::Train { config, out, resume, steps, minutes, threads, device } => {
+        Command::Train { config, out, resume, steps, minutes, threads, device, seed } => {
             if let Some(t) = threads {
                 rayon::ThreadPoolBuilder::new().num_threads(t.max(1)).build_global()?;
             }
             let start = match (&resume, &config, &out) {
                 (Some(dir), _, _) => Start::Resume(dir),
-                (None, Some(config), Some(out)) => Start::Fresh { config, out },
+                (None, Some(config), Some(out)) => Start::Fresh { config, out, seed },
                 _ => unreachable!("clap requires --config and --out without --resume"),
             };
             println!("{}", crate::train::run(start, steps, minutes, device)?);
@@ -340,8 +405,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::CollectGrids { config, env, samples, seed, out } => {
             println!("{}", crate::vae::command::collect_grids(config.as_deref(), &env, samples, seed, &out)?);
         }
-        Command::TrainVae { grid, data, out, config, resume, epochs, learning_rate } => {
-            let req = TrainVaeRequest { grid, data, out, config, resume, epochs, learning_rate };
+        Command::TrainVae { grid, data, out, config, resume, epochs, learning_rate, kl_weight, occupied_weight } => {
+            let req = TrainVaeRequest { grid, data, out, config, resume, epochs, learning_rate, kl_weight, occupied_weight };
             println!("{}", crate::vae::command::train_vae(&req, &burn::tensor::Device::flex(), |line| println!("{line}"))?);
         }
         Command::VaeEval { grid, weights, data, config, samples, seed, png, json } => {

@@ -31,6 +31,8 @@ pub struct Config {
 pub enum WorldKind {
     Rooms,
     Mazes,
+    /// One room shaped like the paper's lab (§4.3), for transfer.
+    Lab,
 }
 
 impl WorldKind {
@@ -38,6 +40,7 @@ impl WorldKind {
         match self {
             WorldKind::Rooms => "rooms",
             WorldKind::Mazes => "mazes",
+            WorldKind::Lab => "lab",
         }
     }
 }
@@ -56,6 +59,7 @@ pub struct WorldConfig {
     pub accel_cell: f32,
     pub mazes: MazeConfig,
     pub rooms: RoomsConfig,
+    pub lab: LabConfig,
 }
 
 impl WorldConfig {
@@ -64,6 +68,7 @@ impl WorldConfig {
         match kind {
             WorldKind::Rooms => self.rooms.min_start_distance,
             WorldKind::Mazes => self.mazes.min_start_distance,
+            WorldKind::Lab => self.lab.min_start_distance,
         }
     }
 }
@@ -100,6 +105,20 @@ pub struct RoomsConfig {
     pub door_width_max: f32,
     pub open_junction_probability: f32,
     pub wall_thickness: f32,
+    /// As `world.mazes.min_start_distance`, m.
+    pub min_start_distance: f32,
+}
+
+/// `[world.lab]`: the lab room, in its own frame (x along `width`, y along `depth`, the
+/// outer walls' centre lines on `[0, width] × [0, depth]`), m.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabConfig {
+    pub width: f32,
+    pub depth: f32,
+    pub wall_thickness: f32,
+    /// Fixed obstacles, boxes `[x_min, y_min, x_max, y_max]`.
+    pub obstacles: Vec<[f32; 4]>,
     /// As `world.mazes.min_start_distance`, m.
     pub min_start_distance: f32,
 }
@@ -173,6 +192,7 @@ pub struct GridConfig {
 pub struct EpisodeConfig {
     pub max_steps_rooms: u32,
     pub max_steps_mazes: u32,
+    pub max_steps_lab: u32,
     /// Distance from the robot's edge to the pole's centre that counts as reached, m.
     pub reach_radius: f32,
 }
@@ -182,6 +202,7 @@ impl EpisodeConfig {
         match kind {
             WorldKind::Rooms => self.max_steps_rooms,
             WorldKind::Mazes => self.max_steps_mazes,
+            WorldKind::Lab => self.max_steps_lab,
         }
     }
 }

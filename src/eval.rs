@@ -16,7 +16,7 @@ use crate::config::{BackendKind, Config, WorldKind};
 use crate::run::{AgentKind, RunFolder};
 use crate::sim::sensor::Observations;
 use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::{Action, EpisodeInfo, VecEnv};
+use crate::sim::{Action, Arrival, EpisodeInfo, VecEnv};
 use crate::world::World;
 
 /// An agent to evaluate or draw.
@@ -52,6 +52,18 @@ impl Agent {
             Self::Random | Self::Frontier => None,
         }
     }
+}
+
+/// Who ends an episode at the target (`eval --stop`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum StopRule {
+    /// The simulator, on reaching it (the paper's evaluation).
+    #[default]
+    Simulator,
+    /// The agent's stop signal, the hierarchy's `p3`: the episode ends when it fires, in
+    /// success only where the robot is within the reach distance then
+    /// ([`crate::sim::Arrival::Declared`]).
+    P3,
 }
 
 /// The simulator an agent that is not trained runs in (the CLI's `--config`, `--env`,
@@ -163,6 +175,8 @@ pub struct EvalRequest {
     /// Deploy a trained agent behind the safety filter with this margin, m, when its run
     /// trained without one ([`crate::agent::shield::SafetyFilter`]).
     pub shield_margin: Option<f32>,
+    /// Who ends an episode at the target.
+    pub stop: StopRule,
     /// Hide the progress bar.
     pub quiet: bool,
 }
@@ -174,6 +188,10 @@ pub fn evaluate(req: &EvalRequest) -> Result<Summary> {
     anyhow::ensure!(trials > 0, "--trials must be at least 1");
     let seed = req.seed.unwrap_or(d.cfg.eval.seed);
     let mut env = d.env(req.envs.unwrap_or(d.cfg.eval.envs).min(trials as u32) as usize)?;
+    if req.stop == StopRule::P3 {
+        anyhow::ensure!(req.agent == Agent::Hrl, "--stop p3 needs an agent with a stop signal: --agent hrl");
+        env.set_arrival(Arrival::Declared);
+    }
     let kind = d.kind;
     let policy = d.policy(&env, seed);
     let bar = if req.quiet { indicatif::ProgressBar::hidden() } else { crate::progress::bar(trials as u64, "episodes") };
@@ -358,7 +376,9 @@ pub struct Trials {
 /// Runs `policy` on `env` until `trials` episodes have ended and returns them in trial
 /// order (every one with its geodesic shortest path), with env 0's first episode recorded.
 /// Env `i` plays trials `i, i + N, i + 2N, …`, so short episodes do not crowd out long
-/// ones; `on_episode` is called once per counted episode (progress bars).
+/// ones; `on_episode` is called once per counted episode (progress bars). Where the robot
+/// declares its arrival ([`VecEnv::set_arrival`]), the policy's [`Policy::stops`] end
+/// episodes.
 pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed: u64, mut on_episode: impl FnMut()) -> Result<Trials> {
     let n = env.len();
     let mut episodes: Vec<Option<EpisodeInfo>> = vec![None; trials];
@@ -372,9 +392,12 @@ pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed
     let mut trajectory = vec![env.states()[0].position()];
     let mut recorded = None;
     let mut actions = vec![Action::default(); n];
+    let declared = env.arrival() == Arrival::Declared;
+    anyhow::ensure!(!declared || policy.stops().is_some(), "agent {} has no stop signal to declare its arrival", policy.name());
     while remaining > 0 || recorded.is_none() {
         policy.act(env.obs(), &mut actions);
-        let out = env.step(&actions)?;
+        let arrived = if declared { policy.stops().expect("checked above").to_vec() } else { Vec::new() };
+        let out = env.step_with_stops(&actions, &arrived)?;
         policy.observe(&out);
         if world.is_some() {
             trajectory.push(out.next_state(0).position());

@@ -12,6 +12,7 @@ pub mod bench;
 pub mod cli;
 pub mod config;
 pub mod eval;
+pub mod fig4;
 pub mod fsutil;
 pub mod gpu;
 pub mod progress;

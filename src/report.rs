@@ -8,8 +8,9 @@ use anyhow::Result;
 use serde::Serialize;
 
 use crate::agent::features::{flat_layout, hrl_layouts};
+use crate::agent::hrl::P3Settings;
 use crate::config::WorldKind;
-use crate::eval::{Agent, EvalRequest, SimChoice, Summary, evaluate};
+use crate::eval::{Agent, EvalRequest, SimChoice, StopRule, Summary, evaluate};
 use crate::fsutil::write_atomic;
 use crate::run::{AgentKind, RunFolder, RunSections};
 
@@ -22,6 +23,10 @@ pub const PAPER: [(&str, &str, f64, f64); 6] = [
     ("flat", "mazes", 0.342, 0.306),
     ("hrl", "mazes", 0.581, 0.452),
 ];
+
+/// §4.3: the hierarchy in a room shaped like the authors' lab, success and SPL over 1000
+/// simulated trials (the real robot: 1.0 / 0.742 over 15).
+pub const PAPER_LAB: (f64, f64) = (1.0, 0.738);
 
 /// What the frontier explorer (src/agent/frontier.rs) has that the paper's agents lack.
 pub const FRONTIER: &str = "not learned: a map of everything its lidar showed it this episode, the target recognised without error";
@@ -69,6 +74,9 @@ pub struct Cell {
     /// What the run adds to the paper's design ([`beyond_paper`]); empty for none.
     pub beyond_paper: String,
     pub summary: Option<Summary>,
+    /// For the hierarchy: the same trials where its `p3` ends the episodes (`eval --stop p3`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub p3_stop: Option<Summary>,
 }
 
 /// What the run sections `run` add to the paper's design of their agent, in words, with
@@ -77,7 +85,7 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     let mut parts = Vec::new();
     match run.agent {
         AgentKind::Hrl => {
-            let [_, l2, l3] = hrl_layouts(&run.hrl, 0, 0);
+            let [_, l2, l3] = hrl_layouts(&run.hrl, 0, 0, 0);
             parts.extend(l2.describe("L2 sees"));
             parts.extend(l3.describe("L3 sees"));
             for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
@@ -93,6 +101,18 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     }
     parts.extend(run.filter(deployed).describe());
     parts.join("; ")
+}
+
+/// What a detector trained after the fact (`hrlnav train-p3`, the run's `p3.bpk`) adds:
+/// it decides only where `p3` ends the episodes.
+pub fn p3_beyond_paper(p3: &P3Settings) -> Option<String> {
+    let returns = match p3.target_sectors {
+        0 => return None,
+        1 => "the target's nearest return".to_string(),
+        k => format!("the target's returns in {k} sectors"),
+    };
+    let latent = if p3.far_latent { " beside the far latent" } else { " instead of the far latent" };
+    Some(format!("p3 (retrained by train-p3) sees {returns}{latent}"))
 }
 
 /// What `hrlnav report` evaluates and where it writes.
@@ -121,42 +141,12 @@ pub fn run(req: &ReportRequest) -> Result<String> {
     let mut cells = Vec::new();
     for world in [WorldKind::Rooms, WorldKind::Mazes] {
         for col in &COLUMNS {
-            let run = col.runs.map(|r| req.results.join(r).join(world.name()));
-            let margin = req.shield_margin.filter(|_| col.runs.is_some() && !col.paper_design);
-            let beyond_paper = match &run {
-                Some(dir) if dir.join("config.toml").is_file() => beyond_paper(&RunFolder::open(dir)?.cfg.run, margin),
-                _ if col.agent == Agent::Frontier => FRONTIER.into(),
-                _ => String::new(),
-            };
-            if col.paper_design && !beyond_paper.is_empty() {
-                anyhow::bail!("{}: the paper's design adds nothing, but this run has: {beyond_paper}", run.as_ref().expect("a run").display());
-            }
-            let summary = match &run {
-                Some(dir) if !dir.join("config.toml").is_file() => {
-                    eprintln!("report: no run folder {}; its cell stays empty", dir.display());
-                    None
-                }
-                _ => {
-                    eprintln!("report: evaluating {} in {}", col.label, world.name());
-                    Some(evaluate(&EvalRequest {
-                        agent: col.agent,
-                        sim: SimChoice { env: Some(world), task_defaults: true, ..Default::default() },
-                        run: run.clone(),
-                        trials: req.trials,
-                        seed: req.seed,
-                        envs: None,
-                        png: None,
-                        trials_csv: Some(req.out.with_file_name("trials").join(format!("{}-{}.csv", col.key, world.name()))),
-                        shield_margin: margin,
-                        quiet: false,
-                    })?)
-                }
-            };
-            if let (Some(dir), Some(summary)) = (&run, &summary) {
-                write_eval(dir, summary)?;
-            }
-            cells.push(Cell { agent: col.key.into(), world: world.name().into(), run, beyond_paper, summary });
+            cells.push(evaluate_cell(req, col, world, world)?);
         }
+    }
+    // §4.3: the rooms hierarchies in the lab room.
+    for col in COLUMNS.iter().filter(|c| c.agent == Agent::Hrl) {
+        cells.push(evaluate_cell(req, col, WorldKind::Rooms, WorldKind::Lab)?);
     }
     let command = format!("cargo run --release -- report{}", req.shield_margin.map_or(String::new(), |m| format!(" --shield-margin {m}")));
     let table = table_md(&cells, &command);
@@ -165,9 +155,64 @@ pub fn run(req: &ReportRequest) -> Result<String> {
     Ok(table)
 }
 
-/// Records `summary` as the run folder's `eval.json`: the line `hrlnav eval --json` prints.
-pub fn write_eval(run: &Path, summary: &Summary) -> Result<()> {
-    write_atomic(&run.join("eval.json"), format!("{}\n", serde_json::to_string(summary)?).as_bytes())
+/// Column `col`'s cell for the runs trained in `trained` (their folder), evaluated in
+/// `world`; the hierarchy also with `p3` stopping it. The evaluations go to the run folder:
+/// `eval.json` (`eval-<world>.json` away from its own world) and `eval-p3-stop.json` beside.
+fn evaluate_cell(req: &ReportRequest, col: &Column, trained: WorldKind, world: WorldKind) -> Result<Cell> {
+    let run = col.runs.map(|r| req.results.join(r).join(trained.name()));
+    let margin = req.shield_margin.filter(|_| col.runs.is_some() && !col.paper_design);
+    let beyond_paper = match &run {
+        Some(dir) if dir.join("config.toml").is_file() => {
+            let folder = RunFolder::open(dir)?;
+            let mut parts = vec![beyond_paper(&folder.cfg.run, margin)];
+            if let Some((_, p3)) = folder.trained_p3()? {
+                parts.extend(p3_beyond_paper(&p3));
+            }
+            parts.retain(|p| !p.is_empty());
+            parts.join("; ")
+        }
+        _ if col.agent == Agent::Frontier => FRONTIER.into(),
+        _ => String::new(),
+    };
+    if col.paper_design && !beyond_paper.is_empty() {
+        anyhow::bail!("{}: the paper's design adds nothing, but this run has: {beyond_paper}", run.as_ref().expect("a run").display());
+    }
+    if run.as_ref().is_some_and(|dir| !dir.join("config.toml").is_file()) {
+        eprintln!("report: no run folder {}; its cell stays empty", run.as_ref().expect("checked").display());
+        return Ok(Cell { agent: col.key.into(), world: world.name().into(), run, beyond_paper, summary: None, p3_stop: None });
+    }
+    let suffix = if world == trained { String::new() } else { format!("-{}", world.name()) };
+    let eval = |stop: StopRule, csv: String| {
+        eprintln!("report: evaluating {} in {}{}", col.label, world.name(), if stop == StopRule::P3 { ", p3 stopping it" } else { "" });
+        evaluate(&EvalRequest {
+            agent: col.agent,
+            sim: SimChoice { env: Some(world), task_defaults: true, ..Default::default() },
+            run: run.clone(),
+            trials: req.trials,
+            seed: req.seed,
+            envs: None,
+            png: None,
+            trials_csv: Some(req.out.with_file_name("trials").join(csv)),
+            shield_margin: margin,
+            stop,
+            quiet: false,
+        })
+    };
+    let summary = eval(StopRule::Simulator, format!("{}-{}.csv", col.key, world.name()))?;
+    let p3_stop = if col.agent == Agent::Hrl { Some(eval(StopRule::P3, format!("{}-{}-p3-stop.csv", col.key, world.name()))?) } else { None };
+    if let Some(dir) = &run {
+        write_eval(&dir.join(format!("eval{suffix}.json")), &summary)?;
+        if let Some(s) = &p3_stop {
+            write_eval(&dir.join(format!("eval{suffix}-p3-stop.json")), s)?;
+        }
+    }
+    Ok(Cell { agent: col.key.into(), world: world.name().into(), run, beyond_paper, summary: Some(summary), p3_stop })
+}
+
+/// Records `summary` in `path` (a run folder's `eval.json`): the line `hrlnav eval --json`
+/// prints.
+pub fn write_eval(path: &Path, summary: &Summary) -> Result<()> {
+    write_atomic(path, format!("{}\n", serde_json::to_string(summary)?).as_bytes())
 }
 
 fn paper(agent: &str, world: &str) -> (f64, f64) {
@@ -187,7 +232,7 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             "Every cell: {n} trials, evaluation seeds {seed}…{} (disjoint from training), on the embedded defaults' worlds (calibrated to the \
                 paper's random walker), deterministic policies, no curriculum. The paper's design is evaluated as the paper built it: its \
                 observations only, no safety filter. The columns beyond the paper add what the Details' column \"beyond the paper\" names. Bold: \
-                ours reaches the paper's. Regenerate with `{command}`.\n\n",
+                ours reaches the paper's; the random walker, which calibrates the worlds, is not marked. Regenerate with `{command}`.\n\n",
             seed + n as u64 - 1
         );
     }
@@ -205,7 +250,15 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
                 s += &match summary(c.key, world) {
                     Some(o) => {
                         let v = if pick == 0 { o.success } else { o.spl };
-                        if v >= p { format!(" **{v:.3}** / {p:.3} |") } else { format!(" {v:.3} / {p:.3} (short) |") }
+                        // The random walker calibrates the worlds (results/random gives its band):
+                        // neither a target to reach nor a shortfall.
+                        if c.agent == Agent::Random {
+                            format!(" {v:.3} / {p:.3} |")
+                        } else if v >= p {
+                            format!(" **{v:.3}** / {p:.3} |")
+                        } else {
+                            format!(" {v:.3} / {p:.3} (short) |")
+                        }
                     }
                     None => format!(" not trained / {p:.3} |"),
                 };
@@ -215,7 +268,7 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
     }
     let additions: Vec<String> = cells
         .iter()
-        .filter(|c| column(&c.agent).is_some_and(|col| col.runs.is_some() && !col.paper_design) && c.summary.is_some())
+        .filter(|c| column(&c.agent).is_some_and(|col| col.runs.is_some() && !col.paper_design) && c.summary.is_some() && c.world != "lab")
         .map(|c| format!("{} {}: {}", c.world, label(&c.agent), if c.beyond_paper.is_empty() { "nothing" } else { &c.beyond_paper }))
         .collect();
     if !additions.is_empty() {
@@ -226,15 +279,42 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             has shown it this episode and recognises the target without error; its rows below show what exploring without the target's position costs \
             in these worlds.\n";
     }
-    s += "\n## Details\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | p3 recall | \
-        success, p3 stop |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    let lab: Vec<&Cell> = cells.iter().filter(|c| c.world == "lab" && c.summary.is_some()).collect();
+    if !lab.is_empty() {
+        let (ps, pspl) = PAPER_LAB;
+        s += &format!(
+            "\n## The lab room (§4.3)\n\nThe rooms hierarchies in one room shaped like the paper's lab (`[world.lab]`, our reading of its Fig. 5), the \
+                same trials' seeds; the paper: {ps:.3} / {pspl:.3} over 1000 simulated trials (1.0 / 0.742 on the real robot over 15).\n\n\
+                | agent | run | success (ours / paper) | SPL (ours / paper) | collision | timeout | success / SPL, p3 stops |\n\
+                | --- | --- | --- | --- | --- | --- | --- |\n"
+        );
+        let mark = |v: f64, p: f64| if v >= p { format!("**{v:.3}** / {p:.3}") } else { format!("{v:.3} / {p:.3} (short)") };
+        for c in lab {
+            let o = c.summary.as_ref().expect("filtered");
+            let run = c.run.as_ref().map_or("—".into(), |r| format!("`{}`", r.display()));
+            let stop = c.p3_stop.as_ref().map_or(String::new(), |p| format!("{:.3} / {:.3}", p.success, p.spl));
+            s += &format!(
+                "| {} | {run} | {} | {} | {:.3} | {:.3} | {stop} |\n",
+                label(&c.agent),
+                mark(o.success, ps),
+                mark(o.spl, pspl),
+                o.collision,
+                o.timeout
+            );
+        }
+    }
+    s += "\n## Details\n\n`success, p3 would stop` counts the trials that `p3` would have ended in success had it ended them (silent until the target, \
+        firing there); `success / SPL, p3 stops` are the same trials where it did (`eval --stop p3`: the episode ends when it fires, a firing away \
+        from the target is a failure).\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | \
+        p3 recall | success, p3 would stop | success / SPL, p3 stops |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
     let extra = |sum: &Summary, k: &str| sum.extra.get(k).map_or("".into(), |v| if v.is_finite() { format!("{v:.3}") } else { "n/a".into() });
     for c in cells {
         let run = c.run.as_ref().map_or("—".into(), |r| format!("`{}`", r.display()));
         match &c.summary {
             Some(o) => {
+                let stop = c.p3_stop.as_ref().map_or(String::new(), |p| format!("{:.3} / {:.3}", p.success, p.spl));
                 s += &format!(
-                    "| {} | {} | {run} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} | {} |\n",
+                    "| {} | {} | {run} | {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.2} | {} | {} | {} | {stop} |\n",
                     c.world,
                     label(&c.agent),
                     c.beyond_paper,
@@ -248,7 +328,7 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
                     extra(o, "success_p3_stop")
                 )
             }
-            None => s += &format!("| {} | {} | {run} | | not trained | | | | | | | |\n", c.world, label(&c.agent)),
+            None => s += &format!("| {} | {} | {run} | | not trained | | | | | | | | |\n", c.world, label(&c.agent)),
         }
     }
     let bands = cells.iter().filter_map(|c| c.summary.as_ref()).map(|o| &o.by_distance).next();

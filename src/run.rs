@@ -17,6 +17,7 @@
 //! | `policy.bpk` | the networks alone (what `eval` and `render` load; small enough to commit) |
 //! | `metrics.csv` | one row per `train.log_every` env steps (the hierarchy adds columns per layer) |
 //! | `curves.png` | return and success rate over env steps, raw and Savitzky–Golay smoothed (the hierarchy adds each layer's reward and critic loss) |
+//! | `p3.bpk` | optional: a target detector trained after the fact (`hrlnav train-p3`), which replaces the `p3` of `policy.bpk` |
 //!
 //! The trainers ([`crate::train`]) write every file atomically, at every
 //! `train.checkpoint_every` env steps and at the end; a killed run loses only the steps after
@@ -25,7 +26,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::{Bytes, Reader};
+use burn::store::burn_pack::{Bytes, Reader, Writer};
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
@@ -33,11 +34,11 @@ use serde::{Deserialize, Serialize};
 use crate::agent::Policy;
 use crate::agent::flat::{ACT_DIM, FlatObserver, FlatPolicy};
 use crate::agent::frontier::FrontierMapper;
-use crate::agent::hrl::{HrlAgent, HrlPolicy, HrlSettings};
+use crate::agent::hrl::{HrlAgent, HrlPolicy, HrlSettings, P3, P3Settings};
 use crate::agent::shield::SafetyFilter;
 use crate::config::{Config, parse_over_defaults};
 use crate::fsutil::read_burnpack;
-use crate::rl::checkpoint::{entry, load_nets};
+use crate::rl::checkpoint::{bytes_entry, entry, load_nets};
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
@@ -57,6 +58,9 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.bpk";
 pub const FLAT_POLICY_FORMAT: &str = "hrlnav-flat-policy/1";
 /// Value of the hierarchy's policy file's `format` metadata entry.
 pub const HRL_POLICY_FORMAT: &str = "hrlnav-hrl-policy/1";
+/// A hierarchy's detector trained after the fact (`hrlnav train-p3`), and its `format`.
+pub const P3_FILE: &str = "p3.bpk";
+pub const P3_FORMAT: &str = "hrlnav-p3/1";
 /// Entry-name prefixes of the hierarchy's three TD3 learners (L1, L2, L3) in its policy file
 /// and checkpoint.
 pub const HRL_LAYER_PREFIX: [&str; 3] = ["l1.", "l2.", "l3."];
@@ -374,8 +378,41 @@ impl RunFolder {
             load_nets(&file.reader, prefix, td3).with_context(ctx)?;
         }
         load_p3(&file.reader, &mut agent, false).with_context(ctx)?;
+        if let Some((file, settings)) = self.trained_p3()? {
+            agent.p3 = P3::new(settings, agent.far.latent(), device, 0);
+            load_p3(&file.reader, &mut agent, false).with_context(|| format!("cannot load {}", file.path.display()))?;
+        }
         Ok(HrlPolicy::new(agent))
     }
+
+    /// The detector trained after the fact ([`P3_FILE`]) and its settings, if the folder has one.
+    pub fn trained_p3(&self) -> Result<Option<(RunFile, P3Settings)>> {
+        if !self.dir.join(P3_FILE).is_file() {
+            return Ok(None);
+        }
+        let file = self.file(P3_FILE, P3_FORMAT)?;
+        let ctx = || format!("cannot load {}", file.path.display());
+        let settings: P3Settings = serde_json::from_str(file.reader.metadata().get("settings").context("no `settings` entry").with_context(ctx)?)
+            .context("invalid `settings` entry")
+            .with_context(ctx)?;
+        settings.validate().with_context(ctx)?;
+        Ok(Some((file, settings)))
+    }
+}
+
+/// Writes `p3` as the run folder `dir`'s [`P3_FILE`], atomically; returns its path.
+pub fn save_p3(dir: &Path, p3: &P3) -> Result<PathBuf> {
+    let mut store = BurnpackStore::from_bytes(None);
+    p3.net.clone().save_into(&mut store).context("cannot pack p3")?;
+    let net = bytes_entry("p3.net", store.get_bytes().context("cannot pack p3")?);
+    let packed = Writer::new(vec![net])
+        .with_metadata("format", P3_FORMAT)
+        .with_metadata("settings", &serde_json::to_string(p3.settings())?)
+        .into_bytes()
+        .context("cannot encode p3")?;
+    let path = dir.join(P3_FILE);
+    crate::fsutil::write_atomic(&path, &packed)?;
+    Ok(path)
 }
 
 /// Restores `p3`'s network (and with `optim` its Adam state).

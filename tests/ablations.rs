@@ -97,7 +97,7 @@ fn the_report_records_what_it_evaluated_as_the_run_folders_eval_json() {
         |success: bool| EpisodeInfo { success, collision: false, timeout: !success, steps: 10, return_env: 0.0, path_length: 2.0, shortest_path: Some(1.0) };
     let episodes: Vec<EpisodeInfo> = (0..8).map(|k| ep(k < 6)).collect();
     let summary = Summary::new("hrl", "rooms", 1_000_000, &episodes);
-    hrlnav::report::write_eval(&dir, &summary).unwrap();
+    hrlnav::report::write_eval(&dir.join("eval.json"), &summary).unwrap();
     let text = fs::read_to_string(dir.join("eval.json")).unwrap();
     assert_eq!(text, format!("{}\n", serde_json::to_string(&summary).unwrap()), "the line `hrlnav eval --json` prints");
     let rows = collect(&root.join("results")).unwrap();

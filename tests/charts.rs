@@ -38,7 +38,7 @@ fn charts_draw_from_empty_constant_and_non_finite_data() {
     for (k, points) in
         [vec![], vec![(1.0, 2.0)], vec![(0.0, 1.0), (1.0, 1.0)], vec![(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::INFINITY), (3.0, -1.0)]].into_iter().enumerate()
     {
-        let chart = Chart { title: "t".into(), x_label: "x".into(), series: vec![Series { name: "s".into(), color: [200, 0, 0], points }] };
+        let chart = Chart { title: "t".into(), x_label: "x".into(), series: vec![Series { name: "s".into(), color: [200, 0, 0], points, dashed: false }] };
         let path = dir.join(format!("{k}.png"));
         chart.save(&path).unwrap();
         assert!(std::fs::read(&path).unwrap().starts_with(b"\x89PNG"));

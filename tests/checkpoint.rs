@@ -2,6 +2,8 @@
 //! CPU backend (networks, targets, Adam state, replay, counters, RNGs, envs); a missing or
 //! corrupt checkpoint, run folder or policy file is a clear error naming the file.
 
+mod common;
+
 use std::path::PathBuf;
 
 use burn::tensor::Device;
@@ -74,17 +76,8 @@ fn a_missing_or_corrupt_checkpoint_is_an_error_naming_the_file() {
     }
 }
 
-/// A copy of the committed run folder `run` (config, encoders, policy) in a scratch folder.
 fn copy_run(run: &str, name: &str) -> PathBuf {
-    let dir = scratch(name);
-    std::fs::create_dir_all(&dir).unwrap();
-    for file in ["config.toml", "encoder.bpk", "encoder-near.bpk", "policy.bpk"] {
-        let from = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(run).join(file);
-        if from.exists() {
-            std::fs::copy(&from, dir.join(file)).unwrap();
-        }
-    }
-    dir
+    common::copy_run(run, "checkpoint", name)
 }
 
 #[test]

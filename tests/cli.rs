@@ -193,10 +193,15 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("after 1 epochs"));
     assert!(is_png(&run.join("loss.png")));
-    let out = train(&["--resume", "--epochs", "2", "--learning-rate", "0.0005"]);
+    let out = train(&["--resume", "--epochs", "2", "--kl-weight", "0"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--kl-weight must be > 0"), "{err}");
+    let out = train(&["--resume", "--epochs", "2", "--learning-rate", "0.0005", "--kl-weight", "0.5", "--occupied-weight", "2"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(resolved.contains("learning_rate = 0.0005"), "the lowered rate is recorded: {resolved}");
+    assert!(resolved.contains("kl_weight = 0.5"), "the lowered KL weight is recorded: {resolved}");
+    assert!(resolved.contains("occupied_weight = 2.0"), "the new wall weight is recorded: {resolved}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("epoch   2:"), "{}", String::from_utf8_lossy(&out.stdout));
     assert_eq!(std::fs::read_to_string(run.join("metrics.csv")).unwrap().lines().count(), 3, "header and two epochs");
 

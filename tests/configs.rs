@@ -63,12 +63,16 @@ fn every_committed_run_config_loads_and_its_features_fit_its_policy() {
         let cfg = RunConfig::load(&path).unwrap_or_err(&path);
         // What a run saves of it reads back as the same agent.
         let again = RunConfig::from_toml_str(&cfg.to_toml().unwrap(), "saved").unwrap();
-        assert_eq!(hrl_layouts(&again.run.hrl, 1, 1), hrl_layouts(&cfg.run.hrl, 1, 1), "{}", path.display());
+        assert_eq!(hrl_layouts(&again.run.hrl, 1, 1, 8), hrl_layouts(&cfg.run.hrl, 1, 1, 8), "{}", path.display());
         assert_eq!((again.run.flat, again.run.agent), (cfg.run.flat.clone(), cfg.run.agent), "{}", path.display());
+        // Fig. 4's runs keep their curves, not their weights (.gitignore): only their config is checked.
+        if dir.starts_with(root().join("results/fig4")) {
+            continue;
+        }
         let policy = Reader::from_bytes(Bytes::from_bytes_vec(std::fs::read(dir.join("policy.bpk")).unwrap())).unwrap();
         match cfg.run.agent {
             AgentKind::Hrl => {
-                let layouts = hrl_layouts(&cfg.run.hrl, latent(dir, "encoder.bpk"), latent(dir, "encoder-near.bpk"));
+                let layouts = hrl_layouts(&cfg.run.hrl, latent(dir, "encoder.bpk"), latent(dir, "encoder-near.bpk"), cfg.sim.grids.far.size as usize);
                 for (layout, prefix) in layouts.iter().zip(["l1.", "l2.", "l3."]) {
                     layout.validate().unwrap();
                     layout.validate_sensor(beams(&cfg)).unwrap();
@@ -114,7 +118,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(cfg.run.agent, AgentKind::Hrl, "{file}");
-        let layouts = hrl_layouts(&cfg.run.hrl, 0, 0);
+        let layouts = hrl_layouts(&cfg.run.hrl, 0, 0, 0);
         layouts.iter().try_for_each(|l| l.validate_sensor(beams(&cfg))).unwrap();
         assert_eq!(layouts.each_ref().map(|l| l.dim()), dims, "{file}");
     }
@@ -122,7 +126,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     // exploration, only the worlds, batches and updates differ.
     for (recipe, design) in [("rooms-hrl-fast.toml", "rooms-hrl.toml"), ("rooms-hrl-gpu.toml", "rooms-hrl.toml"), ("mazes-hrl-fast.toml", "mazes-hrl.toml")] {
         let [r, d] = [recipe, design].map(|f| RunConfig::load(&configs.join(f)).unwrap_or_err(&configs.join(f)));
-        let describe = |c: &RunConfig| hrl_layouts(&c.run.hrl, 0, 0).map(|l| l.describe("L"));
+        let describe = |c: &RunConfig| hrl_layouts(&c.run.hrl, 0, 0, 0).map(|l| l.describe("L"));
         assert_eq!(describe(&r), describe(&d), "{recipe} vs {design}: features");
         assert_eq!(r.run.hrl.shield_margin, d.run.hrl.shield_margin, "{recipe} vs {design}: filter");
         for (a, b) in [(&r.run.hrl.l1, &d.run.hrl.l1), (&r.run.hrl.l2, &d.run.hrl.l2), (&r.run.hrl.l3, &d.run.hrl.l3)] {
@@ -141,6 +145,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("mazes-flat-lidar.toml", 4 + 16),
         ("rooms-flat-paper.toml", 4),
         ("mazes-flat-paper.toml", 4),
+        ("rooms-flat-sb3-recipe.toml", 4),
     ];
     for (file, dim) in flat {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));

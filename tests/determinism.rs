@@ -105,3 +105,22 @@ fn a_hierarchy_trains_the_same_on_one_thread_or_two() {
     assert!(!runs[0][3][updates].is_empty(), "L1 learned within the run");
     assert_eq!(runs[0], runs[1]);
 }
+
+#[test]
+fn a_seed_given_to_train_replaces_the_configs_and_is_recorded() {
+    let dir = common::scratch("determinism", "hrl-seed");
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, TINY_HRL).unwrap();
+    let train = |name: &str, seed: Option<&str>| {
+        let run = dir.join(name);
+        let mut args = vec!["train", "--config", cfg.to_str().unwrap(), "--out", run.to_str().unwrap(), "--threads", "1"];
+        args.extend(seed.iter().flat_map(|s| ["--seed", *s]));
+        let out = common::hrlnav(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        (hrlnav::train::RunConfig::load(&run.join("config.toml")).unwrap().run.train.seed, learning_columns(&run))
+    };
+    let (default_seed, default_run) = train("config-seed", None);
+    let (seed, run) = train("seed-7", Some("7"));
+    assert_eq!((seed, default_seed == 7), (7, false), "config.toml records the seed it trained with");
+    assert_ne!(run, default_run, "another seed, another run");
+}

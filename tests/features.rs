@@ -60,6 +60,7 @@ fn velocities_are_measured_then_commanded_over_the_robots_limits() {
         dt: 0.25,
         max_substep_length: 0.05,
         reach_distance: 0.3,
+        stop_on_reach: true,
     };
     let f = Feature::Velocities;
     assert_eq!(f.size(), 4);
@@ -90,7 +91,7 @@ fn target_sectors_see_only_the_poles_returns() {
     assert_eq!(layout(vec![f]).describe("L3 sees"), ["L3 sees the target's returns in 4 sectors"]);
     // L2's share L2's lidar sectors: their words continue those, and they need some.
     let s = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\n", "t").unwrap().run.hrl;
-    let [_, l2, _] = hrl_layouts(&s, 5, 0);
+    let [_, l2, _] = hrl_layouts(&s, 5, 0, 0);
     assert_eq!(l2.describe("L2 sees"), ["L2 sees 4 lidar sectors and the target's returns per sector"]);
     let Feature::TargetSectors(t) = &l2.features[2] else { panic!("{l2:?}") };
     let err = error(&Feature::TargetSectors(Sectors { sectors: 0, ..t.clone() }));
@@ -188,7 +189,7 @@ fn a_layers_observation_is_its_features_in_config_order() {
     let text = "agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\nl3_lidar_sectors = 6\nl3_target_sectors = 8\nl3_trail = 3\n\
                 l3_visits = 5\nl3_frontier = true\n";
     let s = RunConfig::from_toml_str(text, "t").unwrap().run.hrl;
-    let [l1, l2, l3] = hrl_layouts(&s, 32, 16);
+    let [l1, l2, l3] = hrl_layouts(&s, 32, 16, 64);
     assert_eq!(l1.features, [Feature::Prog1]);
     assert_eq!((l2.dim(), l2.sensing_dim()), (16 + 2 * 12 + 2, 16 + 2 * 12));
     assert_eq!(l3.dim(), 32 + 6 + 8 + 2 * 3 + 25 + 3);
@@ -208,7 +209,7 @@ fn a_layers_observation_is_its_features_in_config_order() {
     assert_eq!(kinds, ["far", "lidar", "target", "trail", "visits", "frontier"]);
     // The paper's design: latents and progress alone.
     let paper = RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap().run.hrl;
-    assert_eq!(hrl_layouts(&paper, 32, 16).map(|l| l.dim()), [3, 16 + 2, 32]);
+    assert_eq!(hrl_layouts(&paper, 32, 16, 64).map(|l| l.dim()), [3, 16 + 2, 32]);
     assert_eq!(flat_layout(32, 0, 2.0).dim(), 32 + 4);
     assert_eq!(flat_layout(32, 16, 2.0).describe("sees"), ["sees 16 lidar sectors"]);
 }

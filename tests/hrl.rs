@@ -536,3 +536,31 @@ fn rows_reused_from_the_last_step_act_as_rows_computed_afresh() {
     // Both memories now give the same observations: the maps and trails agree.
     assert_eq!(agent.l3_obs(&obs, &reused.4, &mut memory, &rows3), agent.l3_obs(&obs, &afresh.4, &mut again, &rows3));
 }
+
+/// `hrl.frozen_lower` (Fig. 4's top layer trained alone): L1 and L2 come from the named run
+/// and learn nothing while L3 learns; a config whose lower layers differ from that run's is
+/// refused, naming the field.
+#[test]
+fn a_top_layer_trained_alone_leaves_the_frozen_runs_lower_layers_as_they_were() {
+    use hrlnav::train::RunTrainer;
+    use hrlnav::train::hrl::HrlTrainer;
+    let source = hrlnav::run::RunFolder::open(std::path::Path::new("results/hrl-paper/rooms")).unwrap();
+    let frozen = source.hrl_policy(&burn::tensor::Device::flex()).unwrap().agent;
+    let text = "agent = \"hrl\"\n[train]\nenvs = 4\n[hrl]\nfrozen_lower = \"results/hrl-paper/rooms\"\n\
+                [hrl.l3]\nupdates_per_transition = 0.0\nupdates_per_vec_step = 1.0\nlearning_starts = 0\nbatch_size = 2\nhidden = [8]\n";
+    let cfg = RunConfig::from_toml_str(text, "t").unwrap();
+    let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
+    let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).unwrap();
+    for _ in 0..60 {
+        t.step().unwrap();
+    }
+    let [u1, u2, u3] = t.updates();
+    assert_eq!((u1, u2), (0, 0), "the lower layers learn nothing");
+    assert!(u3 > 0, "L3 learns");
+    assert_eq!(t.agent.l1.parameters(), frozen.l1.parameters(), "L1 is the frozen run's");
+    assert_eq!(t.agent.l2.parameters(), frozen.l2.parameters(), "L2 is the frozen run's");
+    let other = text.replace("[hrl]\n", "[hrl]\nl2_lidar_sectors = 16\n");
+    let cfg = RunConfig::from_toml_str(&other, "t").unwrap();
+    let err = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).err().expect("refused");
+    assert!(format!("{err:#}").contains("hrl.frozen_lower"), "{err:#}");
+}

@@ -20,6 +20,7 @@ fn the_table_puts_both_designs_beside_the_paper_and_bolds_only_what_reaches_it()
         run: run.map(Into::into),
         beyond_paper: beyond.into(),
         summary: s,
+        p3_stop: None,
     };
     let cells = vec![
         cell("random", "rooms", None, "", Some(summary("random", "rooms", 1, 10))),
@@ -27,6 +28,10 @@ fn the_table_puts_both_designs_beside_the_paper_and_bolds_only_what_reaches_it()
         cell("hrl", "rooms", Some("results/hrl/rooms"), "safety filter (3 cm)", Some(summary("hrl", "rooms", 5, 10))),
         cell("flat", "mazes", Some("results/flat/mazes"), "", None),
         cell("frontier", "mazes", None, hrlnav::report::FRONTIER, Some(summary("frontier", "mazes", 8, 10))),
+        Cell {
+            p3_stop: Some(summary("hrl", "lab", 9, 10)),
+            ..cell("hrl", "lab", Some("results/hrl/rooms"), "safety filter (3 cm)", Some(summary("hrl", "lab", 10, 10)))
+        },
     ];
     let md = table_md(&cells, "cargo run --release -- report");
     let row = |prefix: &str| md.lines().find(|l| l.starts_with(prefix)).unwrap_or_else(|| panic!("no row {prefix:?} in\n{md}")).to_string();
@@ -36,7 +41,7 @@ fn the_table_puts_both_designs_beside_the_paper_and_bolds_only_what_reaches_it()
     assert!(at.windows(2).all(|w| w[0] < w[1]), "the paper's design comes first: {header}");
     let rooms_success: Vec<String> = row("| rooms | success |").split('|').map(|c| c.trim().to_string()).collect();
     // Cells: "", env, metric, then the five columns.
-    assert_eq!(rooms_success[3], "**0.100** / 0.016", "the random walker's 0.1 reaches the paper's 0.016");
+    assert_eq!(rooms_success[3], "0.100 / 0.016", "the random walker calibrates the worlds: neither bold nor short");
     assert_eq!(rooms_success[4], "not trained / 0.664");
     assert_eq!(rooms_success[5], "**1.000** / 0.969");
     assert_eq!(rooms_success[7], "0.500 / 0.969 (short)", "short of the paper: not bold");
@@ -53,6 +58,22 @@ fn the_table_puts_both_designs_beside_the_paper_and_bolds_only_what_reaches_it()
     assert!(row("| mazes | frontier explorer | — | not learned").contains("| 0.800 | 0.400 |"), "{md}");
     assert!(md.contains("yardstick that is not learned") && !header.contains("frontier"), "{md}");
     assert_eq!(PAPER.len(), 6);
+    // §4.3: the lab room's own section, beside the paper's 1.0 / 0.738, with p3 stopping it.
+    let lab = row("| hierarchical, beyond the paper | `results/hrl/rooms` |");
+    assert!(lab.contains("| **1.000** / 1.000 | 0.500 / 0.738 (short) | 0.000 | 0.000 | 0.900 / 0.450 |"), "{lab}");
+    assert!(row("| lab | hierarchical, beyond the paper |").ends_with("| 0.900 / 0.450 |"), "the Details' p3 stops column: {md}");
+    assert!(!row("| rooms | hierarchical, beyond the paper |").ends_with("/ 0.450 |"), "no p3 stops evaluated: an empty cell");
+}
+
+#[test]
+fn a_p3_trained_after_the_fact_is_named_beyond_the_paper() {
+    use hrlnav::report::p3_beyond_paper;
+    let paper = hrlnav::train::RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap().run.hrl.p3;
+    assert_eq!(p3_beyond_paper(&paper), None, "the paper's p3: the far latent alone");
+    let nearest = hrlnav::agent::hrl::P3Settings { target_sectors: 1, far_latent: false, ..paper.clone() };
+    assert_eq!(p3_beyond_paper(&nearest).unwrap(), "p3 (retrained by train-p3) sees the target's nearest return instead of the far latent");
+    let sectors = hrlnav::agent::hrl::P3Settings { target_sectors: 4, ..paper };
+    assert_eq!(p3_beyond_paper(&sectors).unwrap(), "p3 (retrained by train-p3) sees the target's returns in 4 sectors beside the far latent");
 }
 
 #[test]

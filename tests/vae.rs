@@ -142,6 +142,7 @@ fn quality_counts_occupied_iou_and_target_recall_on_a_hand_made_grid() {
     assert_eq!(q.occupied_iou(), Some(3.0 / 6.0));
     // Cell 3 has drawn cell 2 beside it; 10 and 11 are more than a cell from any wall.
     assert_eq!(q.occupied_iou_1cell(), Some(4.0 / 6.0));
+    assert_eq!((q.occupied_recall(), q.occupied_precision()), (Some(3.0 / 4.0), Some(3.0 / 5.0)));
     assert_eq!(q.target_recall(), Some(0.5));
     assert_eq!(q.target_precision(), Some(0.5));
     assert_eq!(q.cell_accuracy(), Some((cells - 3) as f64 / cells as f64));
@@ -249,8 +250,8 @@ fn bad_configs_and_weights_are_clear_errors() {
 /// 0.28 (near) on 4000 grids (README); a model that has not learnt the walls scores near 0
 /// (checked below).
 /// Least occupied IoU, strict and with a wall one cell off counting as found, of the shipped
-/// weights on fresh grids (vae-eval's 4000: far 0.434 / 0.827, near 0.529 / 0.876).
-const SHIPPED_MIN_IOU: [(GridKind, f64, f64); 2] = [(GridKind::Far, 0.38, 0.78), (GridKind::Near, 0.45, 0.8)];
+/// weights on fresh grids (vae-eval's 4000: far 0.515 / 0.866, near 0.529 / 0.876).
+const SHIPPED_MIN_IOU: [(GridKind, f64, f64); 2] = [(GridKind::Far, 0.45, 0.8), (GridKind::Near, 0.45, 0.8)];
 
 #[test]
 fn the_shipped_weights_reconstruct_grids_of_unseen_worlds() {

@@ -1,6 +1,7 @@
 //! World generation: every world is solvable for the robot's radius, sizes and clearances
 //! are as configured, the start keeps its family's distance from the target, the curriculum
-//! bounds the geodesic distance (lifting that distance), and a seed fixes a world.
+//! bounds the geodesic distance (lifting that distance), a seed fixes a world, and the lab is
+//! one fixed room.
 
 mod common;
 
@@ -15,7 +16,7 @@ const SEEDS: u64 = 10_000;
 fn every_world_is_solvable_over_ten_thousand_seeds_per_kind() {
     let cfg = Config::default();
     let reach = cfg.reach_distance();
-    for kind in KINDS {
+    for kind in KINDS.into_iter().chain([WorldKind::Lab]) {
         let unsolvable: Vec<u64> = (0..SEEDS)
             .into_par_iter()
             .filter(|&seed| {
@@ -31,7 +32,7 @@ fn every_world_is_solvable_over_ten_thousand_seeds_per_kind() {
 fn start_and_target_keep_their_clearances() {
     let cfg = Config::default();
     let wc = &cfg.world;
-    for kind in KINDS {
+    for kind in KINDS.into_iter().chain([WorldKind::Lab]) {
         for seed in 0..500 {
             let w = world(&cfg, kind, seed);
             let start_wall = w.walls.iter().map(|r| r.distance(w.start.position)).fold(f32::MAX, f32::min);
@@ -168,4 +169,26 @@ fn a_seed_fixes_the_world() {
         assert_eq!((a.start, a.target), (b.start, b.target));
         assert_ne!((a.start, a.target), (c.start, c.target));
     }
+}
+
+#[test]
+fn the_lab_is_one_fixed_room_whose_obstacles_hold_neither_start_nor_target() {
+    let cfg = Config::default();
+    let lab = &cfg.world.lab;
+    let first = world(&cfg, WorldKind::Lab, 0);
+    assert_eq!(first.walls.len(), 4 + lab.obstacles.len(), "four outer walls and the obstacles");
+    let size = first.bounds.size();
+    assert!((size.x - lab.width - lab.wall_thickness).abs() < 1e-4 && (size.y - lab.depth - lab.wall_thickness).abs() < 1e-4);
+    let mut starts = Vec::new();
+    for seed in 0..300 {
+        let w = world(&cfg, WorldKind::Lab, seed);
+        assert_eq!(w.walls, first.walls, "seed {seed}: the same room every episode");
+        for p in [w.start.position, w.target] {
+            assert!(!w.walls.iter().any(|r| r.contains(p)), "seed {seed}: {p} inside a wall or an obstacle");
+        }
+        assert!(w.start.position.distance(w.target) > lab.min_start_distance, "seed {seed}");
+        starts.push(w.start.position);
+    }
+    starts.dedup();
+    assert!(starts.len() > 250, "the robot's start is drawn per episode");
 }

@@ -16,7 +16,7 @@
 use glam::Vec2;
 
 use super::frontier::{Destination, FrontierMap, FrontierMapper};
-use super::hrl::{HrlSettings, Motion, in_current_frame};
+use super::hrl::{HrlSettings, Motion, P3Settings, in_current_frame};
 use super::{lidar_sectors, target_sectors};
 use crate::sim::robot::RobotParams;
 
@@ -35,6 +35,10 @@ pub enum Feature {
     /// The far grid's frozen VAE latent, `z` floats (the paper's L3 and flat agent; `p3`
     /// sees it too).
     FarLatent { z: usize },
+    /// Fig. 4's concurrent setup: the far grid itself, `[2, side, side]` packed
+    /// [`CELLS_PER_FLOAT`] cells per float ([`pack_grid`]), in the far latent's place, for
+    /// the encoder that L3's learner keeps training ([`unpack_grids`]).
+    FarGrid { side: usize },
     /// The near grid's frozen VAE latent, `z` floats (the paper's L2).
     NearLatent { z: usize },
     /// The flat agent's current velocity (measured by odometry) and last command, over the
@@ -50,6 +54,10 @@ pub enum Feature {
     Visits(Visits),
     /// Beyond the paper: the frontier cue ([`Frontier`]).
     Frontier(Frontier),
+    /// Fig. 4's recurrent setup: L3's GRU state after its last goal this episode, `hidden`
+    /// floats (zeros before the first); always last, where [`crate::rl::td3::Recurrent`]
+    /// reads it.
+    Recurrent { hidden: usize },
     /// L2's `prog2`: L3's goal in the current base frame over `goal_range` ([`prog2`]); the
     /// caller appends it (it follows the motion after a step).
     Prog2,
@@ -132,11 +140,13 @@ impl Feature {
     pub const fn size(&self) -> usize {
         match self {
             Feature::FarLatent { z } | Feature::NearLatent { z } => *z,
+            Feature::FarGrid { side } => *side * *side / CELLS_PER_FLOAT,
             Feature::Velocities => 4,
             Feature::LidarSectors(s) | Feature::TargetSectors(s) => s.sectors,
             Feature::Trail(t) => 2 * t.len,
             Feature::Visits(v) => v.side * v.side,
             Feature::Frontier(_) => Frontier::SIZE,
+            Feature::Recurrent { hidden } => *hidden,
             Feature::Prog2 => 2,
             Feature::Prog1 => 3,
         }
@@ -163,6 +173,9 @@ impl Feature {
                 ensure(v.side <= MAX_L3_VISITS && v.side % 2 == 1, || format!("field `hrl.l3_visits` must be 0 or odd and at most {MAX_L3_VISITS}"))?;
                 ensure(v.cell > 0.0, || "field `hrl.l3_visit_cell` must be > 0".into())
             }
+            Feature::FarGrid { side } => ensure((side * side).is_multiple_of(CELLS_PER_FLOAT), || {
+                format!("field `hrl.l3_train_encoder` needs a far grid of a multiple of {CELLS_PER_FLOAT} cells (`grids.far.size` = {side})")
+            }),
             _ => Ok(()),
         }
     }
@@ -187,6 +200,8 @@ impl Feature {
             Feature::TargetSectors(s) => Description::Part(format!("{subject} the target's returns in {} sectors", s.sectors)),
             Feature::Trail(t) => Description::Part(format!("{subject} where it issued its last {} goals", t.len)),
             Feature::Visits(v) => Description::Part(format!("{subject} a {s} × {s} map of where it issued goals ({} m cells)", v.cell, s = v.side)),
+            Feature::Recurrent { hidden } => Description::Part(format!("{subject} through a GRU of {hidden} units")),
+            Feature::FarGrid { .. } => Description::Part(format!("{subject} the far grid through an encoder it keeps training")),
             Feature::Frontier(_) => Description::Part(format!(
                 "{subject} the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen"
             )),
@@ -215,11 +230,13 @@ pub struct EnvMemory {
     /// Goals issued this episode.
     issued: u32,
     map: Option<FrontierMap>,
+    /// L3's GRU state after its last goal ([`Feature::Recurrent`]); empty at an episode's start.
+    pub l3_state: Vec<f32>,
 }
 
 impl Default for EnvMemory {
     fn default() -> Self {
-        Self { origins: vec![Vec2::ZERO; MAX_GOAL_ORIGINS], issued: 0, map: None }
+        Self { origins: vec![Vec2::ZERO; MAX_GOAL_ORIGINS], issued: 0, map: None, l3_state: Vec::new() }
     }
 }
 
@@ -238,6 +255,7 @@ impl EnvMemory {
     pub fn reset(&mut self) {
         self.origins.fill(Vec2::ZERO);
         self.issued = 0;
+        self.l3_state.clear();
         if let Some(map) = self.map.as_mut() {
             map.reset();
         }
@@ -256,6 +274,8 @@ impl EnvMemory {
 pub struct Row<'a> {
     /// Its grid's latent (the row of the batched encoding).
     pub latent: &'a [f32],
+    /// Its far grid `[2, S, S]` ([`Feature::FarGrid`]).
+    pub grid: &'a [f32],
     /// Its scan, `[B]` each.
     pub ranges: &'a [f32],
     pub hits: &'a [u32],
@@ -311,6 +331,7 @@ impl ObsLayout {
         for f in &self.features {
             match f {
                 Feature::FarLatent { .. } | Feature::NearLatent { .. } => out.extend_from_slice(row.latent),
+                Feature::FarGrid { side } => pack_grid(row.grid, *side, out),
                 Feature::Velocities => {
                     let robot = row.robot.expect("the flat agent's velocities need its robot");
                     let odo = row.odometry;
@@ -328,6 +349,13 @@ impl ObsLayout {
                     let memory = row.memory.as_deref_mut().expect("L3's frontier cue needs the env's memory");
                     let map = memory.map.get_or_insert_with(|| mapper.new_map());
                     out.extend(f.cue(mapper, map, row.episode_motion, row.ranges, row.hits));
+                }
+                Feature::Recurrent { hidden } => {
+                    let memory = row.memory.as_deref().expect("L3's GRU state lives in the env's memory");
+                    match memory.l3_state.len() {
+                        0 => out.extend(std::iter::repeat_n(0.0, *hidden)),
+                        _ => out.extend_from_slice(&memory.l3_state),
+                    }
                 }
                 Feature::Prog1 | Feature::Prog2 => {}
             }
@@ -381,10 +409,11 @@ impl Frontier {
 ///
 /// - L1: `prog1`;
 /// - L2: near latent, `l2_lidar_sectors` (then, with `l2_target_sectors`, the target's as many), `prog2`;
-/// - L3: far latent, `l3_lidar_sectors`, `l3_target_sectors`, `l3_trail`, `l3_visits`, `l3_frontier`.
+/// - L3: far latent (the far grid itself `[2, far_side, far_side]` with `l3_train_encoder`),
+///   `l3_lidar_sectors`, `l3_target_sectors`, `l3_trail`, `l3_visits`, `l3_frontier`.
 ///
 /// A knob left at 0 (false) adds nothing.
-pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize) -> [ObsLayout; 3] {
+pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize, far_side: usize) -> [ObsLayout; 3] {
     let mut l2 = vec![Feature::NearLatent { z: near_z }];
     if s.l2_lidar_sectors > 0 {
         l2.push(Feature::LidarSectors(Sectors::new(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_lidar_sectors", "hrl.l2_lidar_range")));
@@ -397,7 +426,7 @@ pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize) -> [ObsLayout; 
         }));
     }
     l2.push(Feature::Prog2);
-    let mut l3 = vec![Feature::FarLatent { z: far_z }];
+    let mut l3 = vec![if s.l3_train_encoder { Feature::FarGrid { side: far_side } } else { Feature::FarLatent { z: far_z } }];
     if s.l3_lidar_sectors > 0 {
         l3.push(Feature::LidarSectors(Sectors::new(s.l3_lidar_sectors, s.l3_lidar_range, "hrl.l3_lidar_sectors", "hrl.l3_lidar_range")));
     }
@@ -413,7 +442,24 @@ pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize) -> [ObsLayout; 
     if s.l3_frontier {
         l3.push(Feature::Frontier(Frontier { scale: s.goal_range }));
     }
+    if s.l3_recurrent > 0 {
+        l3.push(Feature::Recurrent { hidden: s.l3_recurrent });
+    }
     [ObsLayout { features: vec![Feature::Prog1] }, ObsLayout { features: l2 }, ObsLayout { features: l3 }]
+}
+
+/// `p3`'s inputs from `[hrl.p3]`'s fields, over a far latent of `far_z` floats: the far
+/// latent (the paper's; with `far_latent`), then the target's returns in `target_sectors`
+/// sectors cut to `target_range` (none for 0).
+pub fn p3_layout(s: &P3Settings, far_z: usize) -> ObsLayout {
+    let mut features = Vec::new();
+    if s.far_latent {
+        features.push(Feature::FarLatent { z: far_z });
+    }
+    if s.target_sectors > 0 {
+        features.push(Feature::TargetSectors(Sectors::new(s.target_sectors, s.target_range, "hrl.p3.target_sectors", "hrl.p3.target_range")));
+    }
+    ObsLayout { features }
 }
 
 /// The flat agent's observation from `[flat]`'s fields, over a far latent of `z` floats:
@@ -424,4 +470,36 @@ pub fn flat_layout(z: usize, lidar_sectors: usize, lidar_range: f32) -> ObsLayou
         features.push(Feature::LidarSectors(Sectors::new(lidar_sectors, lidar_range, "flat.lidar_sectors", "flat.lidar_range")));
     }
     ObsLayout { features }
+}
+
+/// Grid cells one float of [`Feature::FarGrid`] holds: a cell has four states (free,
+/// unknown, occupied, the target's), two bits, and 16 bits are exact in an `f32`.
+pub const CELLS_PER_FLOAT: usize = 8;
+
+/// Appends grid `[2, side, side]` (occupancy 0 / 0.5 / 1, target 0 / 1) packed: cell `c`'s
+/// state (0 free, 1 unknown, 2 occupied, 3 the target's) is digit `c mod 8` in base 4 of float
+/// `c / 8`. Exact: grids hold no other values ([`crate::sim::sensor::cell_state`]).
+pub fn pack_grid(grid: &[f32], side: usize, out: &mut Vec<f32>) {
+    let cells = side * side;
+    assert_eq!(grid.len(), 2 * cells, "a grid is [2, {side}, {side}]");
+    let (occupancy, target) = grid.split_at(cells);
+    for k in (0..cells).step_by(CELLS_PER_FLOAT) {
+        let packed = (k..k + CELLS_PER_FLOAT).rev().fold(0u32, |v, c| {
+            let state = ((occupancy[c] * 2.0).round() as u32 + (target[c] > 0.5) as u32).min(3);
+            v * 4 + state
+        });
+        out.push(packed as f32);
+    }
+}
+
+/// Packed grids `[B, side² / 8]` ([`pack_grid`]) → grids `[B, 2, side, side]`, on their device.
+pub fn unpack_grids(packed: burn::Tensor<2>, side: usize) -> burn::Tensor<4> {
+    let b = packed.dims()[0];
+    // Digit k of v: floor(v / 4^k) − 4·floor(v / 4^(k+1)); exact, as the divisors are powers of 2.
+    let shifted = |k: i32| packed.clone().div_scalar(4f32.powi(k)).floor();
+    let digits: Vec<burn::Tensor<2>> = (0..CELLS_PER_FLOAT as i32).map(|k| shifted(k) - shifted(k + 1).mul_scalar(4.0)).collect();
+    let state = burn::Tensor::stack::<3>(digits, 2).reshape([b, side * side]);
+    let occupancy = state.clone().clamp_max(2.0).div_scalar(2.0);
+    let target = state.sub_scalar(2.0).clamp(0.0, 1.0);
+    burn::Tensor::stack::<3>(vec![occupancy, target], 1).reshape([b, 2, side, side])
 }

@@ -70,7 +70,7 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use super::features::{EnvMemory, Feature, ObsLayout, Row, hrl_layouts, prog1};
+use super::features::{EnvMemory, Feature, ObsLayout, Row, hrl_layouts, p3_layout, prog1};
 use super::flat::{ACT_DIM as L1_ACT, action_bounds, to_actions};
 use super::frontier::FrontierMapper;
 use super::shield::Shield;
@@ -82,7 +82,7 @@ use crate::rl::mlp::MlpStack;
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::Observations;
-use crate::sim::{Action, StepOutput};
+use crate::sim::{Action, Arrival, StepOutput};
 use crate::vae::GridEncoder;
 use crate::world::geometry::Pose;
 
@@ -245,6 +245,16 @@ pub struct HrlSettings {
     /// design, and runs from before this field) for not.
     #[serde(default)]
     pub l3_frontier: bool,
+    /// Fig. 4's recurrent setup: a GRU of this many units between L3's observation and its
+    /// actor and critic, its state carried in the observation (`Feature::Recurrent`) and
+    /// zeroed at each episode's start; 0 (the paper's choice, and the default) for none.
+    #[serde(default)]
+    pub l3_recurrent: usize,
+    /// Fig. 4's concurrent setup: L3 sees the far grid itself, and its learner keeps training
+    /// a copy of the far encoder from its critic's loss (the actor sees the encoding as a
+    /// given); false (the paper's choice, and the default) for the frozen encoder's latent.
+    #[serde(default)]
+    pub l3_train_encoder: bool,
     /// Beyond the paper: L1's velocity commands pass [`Shield`], which keeps the robot this
     /// far (m) from every wall return of the scan; leave out (the paper's design, and runs
     /// from before this field) for none.
@@ -254,6 +264,38 @@ pub struct HrlSettings {
     pub l2: LayerSettings,
     pub l3: LayerSettings,
     pub p3: P3Settings,
+    /// Train L3 alone (the paper's §4.1, Fig. 4): L1, L2 and both encoders come from this
+    /// hierarchy's run folder and stay frozen (no exploration, no tests, no learning); every
+    /// `[hrl]` field but L3's own (`l3`, `l3_*`, `p3`) must be that run's. Leave out (the
+    /// default) to train all three layers.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frozen_lower: Option<std::path::PathBuf>,
+}
+
+impl HrlSettings {
+    /// `self` with L3's own fields (`l3`, `l3_*`, `p3`, `frozen_lower`) and L1's and L2's
+    /// training settings (all but `hidden`) taken from `other`: what must equal `other` for
+    /// `other` to train L3 alone over `self`'s lower layers.
+    pub fn with_top_of(&self, other: &HrlSettings) -> HrlSettings {
+        HrlSettings {
+            l1: LayerSettings { hidden: self.l1.hidden.clone(), ..other.l1.clone() },
+            l2: LayerSettings { hidden: self.l2.hidden.clone(), ..other.l2.clone() },
+            l3: other.l3.clone(),
+            l3_target_sectors: other.l3_target_sectors,
+            l3_target_range: other.l3_target_range,
+            l3_lidar_sectors: other.l3_lidar_sectors,
+            l3_lidar_range: other.l3_lidar_range,
+            l3_trail: other.l3_trail,
+            l3_visits: other.l3_visits,
+            l3_visit_cell: other.l3_visit_cell,
+            l3_frontier: other.l3_frontier,
+            l3_recurrent: other.l3_recurrent,
+            l3_train_encoder: other.l3_train_encoder,
+            p3: other.p3.clone(),
+            frozen_lower: other.frozen_lower.clone(),
+            ..self.clone()
+        }
+    }
 }
 
 /// The far grid's extent in `configs/default.toml`, m: L3 sees the target as far as its grid.
@@ -328,7 +370,7 @@ pub struct P3Settings {
     /// Width of its one hidden layer.
     pub hidden: usize,
     pub learning_rate: f64,
-    /// Latents per update, half of them positive.
+    /// Samples per update, half of them positive.
     pub batch_size: usize,
     /// `p3` fires at this probability or above.
     pub threshold: f32,
@@ -336,9 +378,40 @@ pub struct P3Settings {
     pub update_every: u64,
     /// Capacity of each of its two sample rings (reached / not reached).
     pub buffer_size: usize,
-    /// Running envs per vec step whose current far latent joins the "not reached" samples,
+    /// Running envs per vec step whose current observation joins the "not reached" samples,
     /// so that they follow the states' own distribution (near-target states included).
     pub negatives_per_step: usize,
+    /// Beyond the paper: the target pole's nearest return in this many equal sectors of the
+    /// scan joins the far latent ([`crate::agent::features::p3_layout`]); 0, the paper's
+    /// `p3`, sees the far latent alone.
+    #[serde(default)]
+    pub target_sectors: usize,
+    /// Whether it sees the far latent (the paper's input).
+    #[serde(default = "default_true")]
+    pub far_latent: bool,
+    /// Range those returns are cut to, m: reaching is decided within a metre.
+    #[serde(default = "default_p3_target_range")]
+    pub target_range: f32,
+}
+
+fn default_p3_target_range() -> f32 {
+    1.0
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl P3Settings {
+    pub fn validate(&self) -> anyhow::Result<()> {
+        anyhow::ensure!(
+            self.hidden > 0 && self.batch_size >= 2 && self.update_every > 0 && self.buffer_size > 0,
+            "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive"
+        );
+        anyhow::ensure!((0.0..=1.0).contains(&self.threshold), "field `hrl.p3.threshold` must be in [0, 1]");
+        anyhow::ensure!(self.far_latent || self.target_sectors > 0, "fields `hrl.p3.far_latent` and `target_sectors` leave p3 no input");
+        p3_layout(self, 0).validate()
+    }
 }
 
 impl HrlSettings {
@@ -352,7 +425,8 @@ impl HrlSettings {
         ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
         // The observation features' own fields (a latent's size does not matter here).
-        hrl_layouts(self, 0, 0).iter().try_for_each(ObsLayout::validate)?;
+        hrl_layouts(self, 0, 0, 0).iter().try_for_each(ObsLayout::validate)?;
+        ensure(self.l3_recurrent == 0 || !self.l3_train_encoder, "fields `hrl.l3_recurrent` and `hrl.l3_train_encoder` cannot be used together")?;
         ensure(self.shield_margin.is_none_or(|m| m >= 0.0), "field `hrl.shield_margin` must be >= 0")?;
         for (name, l) in [("l1", &self.l1), ("l2", &self.l2), ("l3", &self.l3)] {
             ensure(!l.hidden.is_empty() && l.hidden.iter().all(|&h| h > 0), &format!("field `hrl.{name}.hidden` must list at least one positive width"))?;
@@ -365,12 +439,7 @@ impl HrlSettings {
             ensure((0.0..=1.0).contains(&l.random_action_probability), &format!("field `hrl.{name}.random_action_probability` must be in [0, 1]"))?;
             ensure(l.gamma.is_none_or(|g| (0.0..=1.0).contains(&g)), &format!("field `hrl.{name}.gamma` must be in [0, 1]"))?;
         }
-        let p = &self.p3;
-        ensure(
-            p.hidden > 0 && p.batch_size >= 2 && p.update_every > 0 && p.buffer_size > 0,
-            "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive",
-        )?;
-        ensure((0.0..=1.0).contains(&p.threshold), "field `hrl.p3.threshold` must be in [0, 1]")
+        self.p3.validate()
     }
 
     /// L3's normalised action → the goal, m, clipped to the disc of `goal_range`.
@@ -479,10 +548,13 @@ impl EnvLayers {
     }
 }
 
-/// `p3`: the probability that the far latent shows the target reached, one hidden layer,
-/// trained with class-balanced batches (reaching is rare).
+/// `p3`: the probability that an observation shows the target reached, one hidden layer
+/// over its inputs ([`p3_layout`]: the paper's far latent, and beyond it the target's
+/// returns), trained with class-balanced batches (reaching is rare).
 pub struct P3 {
     cfg: P3Settings,
+    /// What it sees.
+    pub layout: ObsLayout,
     /// On the autodiff device.
     pub(crate) net: MlpStack,
     pub(crate) optim: ModuleOptimizer,
@@ -490,38 +562,84 @@ pub struct P3 {
 }
 
 impl P3 {
-    pub fn new(cfg: P3Settings, latent: usize, device: &Device, seed: u64) -> Self {
+    /// A fresh `p3` over far latents of `far_z` floats.
+    pub fn new(cfg: P3Settings, far_z: usize, device: &Device, seed: u64) -> Self {
         let device = device.clone().inner();
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
-        let net = MlpStack::new(1, &[latent, cfg.hidden, 1], &mut rng, &device.clone().autodiff());
-        Self { optim: AdamConfig::new().init(), net, cfg, device }
+        let layout = p3_layout(&cfg, far_z);
+        let net = MlpStack::new(1, &[layout.dim(), cfg.hidden, 1], &mut rng, &device.clone().autodiff());
+        Self { optim: AdamConfig::new().init(), net, layout, cfg, device }
     }
 
-    fn logits(net: &MlpStack, latents: &[f32], device: &Device) -> Tensor<3> {
-        let z = net.layers[0].weight.dims()[1];
-        let n = latents.len() / z;
-        net.forward(Tensor::<2>::from_data(TensorData::new(latents.to_vec(), [n, z]), device).unsqueeze())
+    pub fn settings(&self) -> &P3Settings {
+        &self.cfg
     }
 
-    /// `[N, z]` far latents → `[N]` probabilities.
-    pub fn probability(&self, latents: &[f32]) -> Vec<f32> {
-        if latents.is_empty() {
+    /// It fires at `threshold` or above from now on.
+    pub fn set_threshold(&mut self, threshold: f32) {
+        self.cfg.threshold = threshold;
+    }
+
+    /// Floats per input row.
+    pub fn dim(&self) -> usize {
+        self.layout.dim()
+    }
+
+    /// Its input rows `[R, dim]` for rows `rows` of `obs`, encoding their far grids with `far`
+    /// only where it sees the far latent.
+    pub fn encode_inputs(&self, far: &GridEncoder, obs: &Observations, rows: &[usize]) -> Vec<f32> {
+        let sees_latent = self.layout.features.iter().any(|f| matches!(f, Feature::FarLatent { .. }));
+        let latents = if sees_latent { far.encode_rows(obs, rows) } else { Vec::new() };
+        self.inputs(obs, rows, &latents)
+    }
+
+    /// Its input row for row `i` of `obs`, where L3 observed `l3_row` there: the far latent is
+    /// taken from L3's row where L3 sees it, encoded with `far` otherwise.
+    pub fn l3_inputs(&self, far: &GridEncoder, obs: &Observations, i: usize, l3_row: &[f32], l3: &ObsLayout) -> Vec<f32> {
+        match l3.features[0] {
+            Feature::FarLatent { z } => self.inputs(obs, &[i], &l3_row[..z]),
+            _ => self.encode_inputs(far, obs, &[i]),
+        }
+    }
+
+    /// Its input rows `[R, dim]` for rows `rows` of `obs`, whose far latents are `latents`
+    /// `[R, z]` (empty where it does not see them).
+    pub fn inputs(&self, obs: &Observations, rows: &[usize], latents: &[f32]) -> Vec<f32> {
+        let mut out = Vec::with_capacity(rows.len() * self.dim());
+        let (b, z) = (obs.beams, latents.len() / rows.len().max(1));
+        for (k, &i) in rows.iter().enumerate() {
+            let mut row =
+                Row { latent: &latents[k * z..(k + 1) * z], ranges: &obs.ranges[i * b..(i + 1) * b], hits: &obs.hits[i * b..(i + 1) * b], ..Row::default() };
+            self.layout.write(&mut row, &mut out);
+        }
+        out
+    }
+
+    fn logits(net: &MlpStack, x: &[f32], device: &Device) -> Tensor<3> {
+        let d = net.layers[0].weight.dims()[1];
+        let n = x.len() / d;
+        net.forward(Tensor::<2>::from_data(TensorData::new(x.to_vec(), [n, d]), device).unsqueeze())
+    }
+
+    /// `[N, dim]` inputs → `[N]` probabilities.
+    pub fn probability(&self, x: &[f32]) -> Vec<f32> {
+        if x.is_empty() {
             return Vec::new();
         }
-        let p = activation::sigmoid(Self::logits(&self.net.valid(), latents, &self.device));
+        let p = activation::sigmoid(Self::logits(&self.net.valid(), x, &self.device));
         p.into_data().try_to_vec::<f32>().expect("f32 probabilities")
     }
 
-    /// `d3` for each latent.
-    pub fn fires(&self, latents: &[f32]) -> Vec<bool> {
-        self.probability(latents).into_iter().map(|p| p >= self.cfg.threshold).collect()
+    /// `d3` for each input row.
+    pub fn fires(&self, x: &[f32]) -> Vec<bool> {
+        self.probability(x).into_iter().map(|p| p >= self.cfg.threshold).collect()
     }
 
-    /// One Adam step on binary cross-entropy: `latents` `[B, z]`, `labels` `[B]` in {0, 1};
+    /// One Adam step on binary cross-entropy: inputs `[B, dim]`, `labels` `[B]` in {0, 1};
     /// returns the loss.
-    pub fn update(&mut self, latents: &[f32], labels: &[f32]) -> f32 {
+    pub fn update(&mut self, x: &[f32], labels: &[f32]) -> f32 {
         let ad = self.device.clone().autodiff();
-        let l = Self::logits(&self.net, latents, &ad).reshape([labels.len()]);
+        let l = Self::logits(&self.net, x, &ad).reshape([labels.len()]);
         let y = Tensor::<1>::from_data(TensorData::new(labels.to_vec(), [labels.len()]), &ad);
         // log(1 + e^l) − y·l, written stably.
         let loss = (l.clone().clamp_min(0.0) + l.clone().abs().neg().exp().log1p() - l * y).mean();
@@ -642,12 +760,22 @@ pub fn gather(data: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
 impl HrlAgent {
     /// Fresh learners on `device`, seeded from `seed` (one stream per layer).
     pub fn new(settings: HrlSettings, td3: &Td3Config, far: GridEncoder, near: GridEncoder, robot: RobotParams, device: &Device, seed: u64) -> Self {
-        let observations = hrl_layouts(&settings, far.latent(), near.latent());
+        let observations = hrl_layouts(&settings, far.latent(), near.latent(), far.config.size);
         let layer_seed = |k: u64| seed.wrapping_add(k << 32);
+        let l3_dim = observations[2].dim();
+        let l3 = match (settings.l3_recurrent, settings.l3_train_encoder) {
+            (0, false) => Td3::new(settings.l3.td3(td3), l3_dim, L3_ACT, device, layer_seed(3)),
+            (h, false) => Td3::new(settings.l3.td3(td3), l3_dim, L3_ACT, device, layer_seed(3)).with_recurrent(h, layer_seed(5)),
+            (_, true) => {
+                let packed = observations[2].features[0].size();
+                let net = far.trainable(&device.clone().inner().autodiff()).expect("a loaded VAE packs and loads again");
+                Td3::seeing(settings.l3.td3(td3), l3_dim, l3_dim - packed + far.latent(), L3_ACT, device, layer_seed(3)).with_trained_encoder(net, packed)
+            }
+        };
         Self {
             l1: Td3::new(settings.l1.td3(td3), observations[0].dim(), L1_ACT, device, layer_seed(1)),
             l2: Td3::new(settings.l2.td3(td3), observations[1].dim(), L2_ACT, device, layer_seed(2)),
-            l3: Td3::new(settings.l3.td3(td3), observations[2].dim(), L3_ACT, device, layer_seed(3)),
+            l3,
             p3: P3::new(settings.p3.clone(), far.latent(), device, layer_seed(4)),
             bounds: action_bounds(&robot),
             observations,
@@ -674,7 +802,7 @@ impl HrlAgent {
 
     /// Its layers' observations against a lidar of `beams` beams (a sector needs a beam).
     pub fn validate_sensor(&self, beams: usize) -> anyhow::Result<()> {
-        self.observations.iter().try_for_each(|o| o.validate_sensor(beams))
+        self.observations.iter().chain([&self.p3.layout]).try_for_each(|o| o.validate_sensor(beams))
     }
 
     /// Floats of L2's sensing: its observation without `prog2`.
@@ -696,7 +824,12 @@ impl HrlAgent {
     /// scan joins its map.
     pub fn l3_obs(&self, obs: &Observations, layers: &[EnvLayers], memory: &mut [EnvMemory], rows: &[usize]) -> Vec<f32> {
         let z = self.far.latent();
-        let latents = self.far.encode_rows(obs, rows);
+        let sees_grid = matches!(self.observations[2].features[0], Feature::FarGrid { .. });
+        let (latents, grids) = match sees_grid {
+            false => (self.far.encode_rows(obs, rows), Vec::new()),
+            true => (vec![0.0; rows.len() * z], obs.far_rows(rows)),
+        };
+        let g = grids.len() / rows.len().max(1);
         let (layout, mapper) = (&self.observations[2], self.frontier.as_ref());
         // Each row's memory is its own, so the rows are built side by side (the frontier
         // path is the costly part); the floats are those of one row at a time.
@@ -713,6 +846,7 @@ impl HrlAgent {
                 let scan = i * obs.beams..(i + 1) * obs.beams;
                 let mut row = Row {
                     latent: &latents[k * z..(k + 1) * z],
+                    grid: &grids[k * g..(k + 1) * g],
                     ranges: &obs.ranges[scan.clone()],
                     hits: &obs.hits[scan],
                     episode_motion: layers[i].episode_motion,
@@ -751,7 +885,12 @@ impl HrlAgent {
         if !out.goal_rows.is_empty() {
             out.l3_obs = reuse(&out.goal_rows, &known.l3, self.observations[2].dim(), |rows| self.l3_obs(obs, layers, memory, rows));
             out.l3_action = vec![0.0; out.goal_rows.len() * L3_ACT];
-            self.l3.act(&out.l3_obs, &mut out.l3_action);
+            if let Some(states) = self.l3.act_with_state(&out.l3_obs, &mut out.l3_action) {
+                let h = states.len() / out.goal_rows.len();
+                for (k, &i) in out.goal_rows.iter().enumerate() {
+                    memory[i].l3_state = states[k * h..(k + 1) * h].to_vec();
+                }
+            }
             for (k, &i) in out.goal_rows.iter().enumerate() {
                 let a = &mut out.l3_action[k * L3_ACT..(k + 1) * L3_ACT];
                 explore.perturb(Layer::L3, i, a);
@@ -850,15 +989,22 @@ impl DetectorCounts {
 }
 
 /// The trained hierarchy as a deterministic [`Policy`]. It also runs `p3` on every
-/// observation to report its precision and recall, and whether it would have ended each
-/// episode in success (`p3` silent until the target is reached, firing then).
+/// observation: its firings are the policy's [`Policy::stops`], it counts its precision and
+/// recall against the ground truth (the robot within the reach distance), and tells whether
+/// it would have ended each episode in success (`p3` silent until the target is reached,
+/// firing then) where the simulator ends episodes at the target.
 pub struct HrlPolicy {
     pub agent: HrlAgent,
     layers: Vec<EnvLayers>,
     memory: Vec<EnvMemory>,
     markers: Vec<Vec<Marker>>,
     last_markers: Vec<Vec<Marker>>,
-    /// `p3` fired before the episode's end.
+    /// `p3` fired on the observation of the last `act`.
+    fired: Vec<bool>,
+    /// Whether the robot was within the reach distance at the observation the next `act`
+    /// sees (false at an episode's start).
+    at_target: Vec<bool>,
+    /// `p3` fired earlier in the episode.
     fired_early: Vec<bool>,
     stop_success: Vec<Option<bool>>,
     pub p3_counts: DetectorCounts,
@@ -872,6 +1018,8 @@ impl HrlPolicy {
             memory: Vec::new(),
             markers: Vec::new(),
             last_markers: Vec::new(),
+            fired: Vec::new(),
+            at_target: Vec::new(),
             fired_early: Vec::new(),
             stop_success: Vec::new(),
             p3_counts: DetectorCounts::default(),
@@ -884,9 +1032,18 @@ impl HrlPolicy {
             self.memory = EnvMemory::many(n);
             self.markers = vec![Vec::new(); n];
             self.last_markers = vec![Vec::new(); n];
+            self.fired = vec![false; n];
+            self.at_target = vec![false; n];
             self.fired_early = vec![false; n];
             self.stop_success = vec![None; n];
         }
+    }
+
+    /// `p3`'s decisions on every row of `obs`.
+    fn p3_fires(&self, obs: &Observations) -> Vec<bool> {
+        let rows: Vec<usize> = (0..obs.n).collect();
+        let p3 = &self.agent.p3;
+        p3.fires(&p3.encode_inputs(&self.agent.far, obs, &rows))
     }
 }
 
@@ -902,6 +1059,11 @@ impl Policy for HrlPolicy {
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
         self.ensure_envs(obs.n);
+        self.fired = self.p3_fires(obs);
+        for i in 0..obs.n {
+            self.p3_counts.add(self.fired[i], self.at_target[i]);
+            self.fired_early[i] |= self.fired[i];
+        }
         let issued = self.agent.act(&mut self.layers, &mut self.memory, obs, &mut Deterministic, actions);
         for &i in &issued.goal_rows {
             let e = &self.layers[i];
@@ -915,34 +1077,38 @@ impl Policy for HrlPolicy {
 
     fn observe(&mut self, out: &StepOutput) {
         let s = &self.agent.settings;
-        // p3 on every observation: the final one of ended episodes (reached = success), the
-        // current one of the others (not reached: reaching ends an episode).
-        let running: Vec<usize> = (0..self.layers.len()).filter(|&i| out.info[i].is_none()).collect();
-        let fired = self.agent.p3.fires(&self.agent.far.encode_rows(out.obs, &running));
-        for (&i, &f) in running.iter().zip(&fired) {
-            self.p3_counts.add(f, false);
-            self.fired_early[i] |= f;
-        }
+        let declared = out.arrival == Arrival::Declared;
         let fin = out.final_obs;
-        let fired_final = self.agent.p3.fires(&self.agent.far.encode_all(&fin.obs));
+        // The final observations no `act` will see; where p3 stopped the episode, it is the
+        // one it fired on, already counted.
+        let fired_final = self.p3_fires(&fin.obs);
         for (k, &i) in fin.env.iter().enumerate() {
             let success = out.info[i].expect("a final observation belongs to an ended episode").success;
-            self.p3_counts.add(fired_final[k], success);
-            self.stop_success[i] = Some(success && fired_final[k] && !self.fired_early[i]);
+            let stopped = declared && self.fired[i];
+            if !stopped {
+                self.p3_counts.add(fired_final[k], out.at_target[i]);
+            }
+            self.stop_success[i] = Some(if declared { success } else { success && fired_final[k] && !self.fired_early[i] });
             self.fired_early[i] = false;
         }
         for i in 0..self.layers.len() {
             if out.info[i].is_some() {
                 self.layers[i] = EnvLayers::default();
                 self.last_markers[i] = std::mem::take(&mut self.markers[i]);
+                self.at_target[i] = false;
             } else {
                 self.layers[i].advance(last_odometry(out, i), false, s);
+                self.at_target[i] = out.at_target[i];
             }
         }
     }
 
     fn stopped_on_success(&self, env: usize) -> Option<bool> {
         self.stop_success.get(env).copied().flatten()
+    }
+
+    fn stops(&self) -> Option<&[bool]> {
+        Some(&self.fired)
     }
 
     fn markers(&self, env: usize) -> Vec<Marker> {

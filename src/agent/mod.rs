@@ -21,8 +21,14 @@ pub trait Policy {
     /// What the step after the last `act` returned.
     fn observe(&mut self, _out: &StepOutput) {}
     /// For the episode of `env` that just ended: whether the policy's own stop signal would
-    /// have ended it in success (the hierarchy's `p3`); `None` without one.
+    /// have ended it in success (the hierarchy's `p3`), or did where the robot declares its
+    /// arrival ([`crate::sim::Arrival::Declared`]); `None` without one.
     fn stopped_on_success(&self, _env: usize) -> Option<bool> {
+        None
+    }
+    /// Where its own stop signal says that the robot has arrived, one per env, on the
+    /// observations of the last `act` (the hierarchy's `p3`); `None` without one.
+    fn stops(&self) -> Option<&[bool]> {
         None
     }
     /// The goals and subgoals the policy issued in `env`'s episode that just ended.

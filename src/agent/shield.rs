@@ -227,6 +227,9 @@ impl Policy for Shielded {
     fn stopped_on_success(&self, env: usize) -> Option<bool> {
         self.inner.stopped_on_success(env)
     }
+    fn stops(&self) -> Option<&[bool]> {
+        self.inner.stops()
+    }
     fn markers(&self, env: usize) -> Vec<Marker> {
         self.inner.markers(env)
     }

@@ -26,6 +26,8 @@ pub struct Series {
     pub color: [u8; 3],
     /// `(x, y)` in data units, drawn in order; non-finite points are skipped.
     pub points: Vec<(f64, f64)>,
+    /// Drawn in dashes (its legend swatch too) rather than solid.
+    pub dashed: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -87,8 +89,13 @@ impl Chart {
         for s in &self.series {
             let color = Rgb(s.color);
             let pts: Vec<Vec2> = s.points.iter().filter(|(x, y)| x.is_finite() && y.is_finite()).map(|&(x, y)| to_px(x, y)).collect();
+            let mut along = 0.0;
             for w in pts.windows(2) {
-                line(&mut img, w[0], w[1], 1.0, color);
+                if s.dashed {
+                    dashes(&mut img, w[0], w[1], &mut along, color);
+                } else {
+                    line(&mut img, w[0], w[1], 1.0, color);
+                }
             }
             if let [p] = pts[..] {
                 line(&mut img, p, p, 2.0, color);
@@ -98,7 +105,12 @@ impl Chart {
         for (k, s) in self.series.iter().enumerate() {
             let y = mt + 8.0 + k as f32 * (TEXT_PX + 4.0);
             let x = ml + pw - legend_w;
-            line(&mut img, Vec2::new(x, y + TEXT_PX / 2.0), Vec2::new(x + 20.0, y + TEXT_PX / 2.0), 1.5, Rgb(s.color));
+            let (a, b) = (Vec2::new(x, y + TEXT_PX / 2.0), Vec2::new(x + 20.0, y + TEXT_PX / 2.0));
+            if s.dashed {
+                dashes(&mut img, a, b, &mut 0.0, Rgb(s.color));
+            } else {
+                line(&mut img, a, b, 1.5, Rgb(s.color));
+            }
             text(&mut img, &font, &s.name, Vec2::new(x + 26.0, y), INK);
         }
         text(&mut img, &font, &self.title, Vec2::new(ml, 12.0), INK);
@@ -119,6 +131,26 @@ pub fn save_stack(charts: &[Chart], path: &Path) -> Result<()> {
         image::imageops::replace(&mut img, &chart.draw(), 0, (k as u32 * HEIGHT) as i64);
     }
     super::save_png(&img, path)
+}
+
+/// Dash and gap lengths of a dashed series, px.
+const DASH: (f32, f32) = (7.0, 5.0);
+
+/// The segment `a`–`b` in dashes, `along` the length of its polyline drawn so far (so that the
+/// pattern runs on across segments).
+fn dashes(img: &mut RgbImage, a: Vec2, b: Vec2, along: &mut f32, color: Rgb<u8>) {
+    let (len, period) = (a.distance(b), DASH.0 + DASH.1);
+    let mut t = 0.0;
+    while t < len {
+        let phase = (*along + t) % period;
+        let step = if phase < DASH.0 { DASH.0 - phase } else { period - phase };
+        let end = (t + step).min(len);
+        if phase < DASH.0 {
+            line(img, a.lerp(b, t / len), a.lerp(b, end / len), 1.0, color);
+        }
+        t = end;
+    }
+    *along += len;
 }
 
 fn text_width(font: &FontRef, s: &str) -> f32 {

@@ -75,11 +75,24 @@ pub fn td3_entries(prefix: &str, agent: &Td3) -> Result<Vec<PackTensor>> {
     };
     let mut store = BurnpackStore::from_bytes(None);
     nets.save_into(&mut store).context("cannot pack the networks")?;
-    Ok(vec![
+    let mut entries = vec![
         bytes_entry(&format!("{prefix}nets"), store.get_bytes().context("cannot pack the networks")?),
         bytes_entry(&format!("{prefix}actor_optim"), agent.actor_optim.into_bytes().context("cannot pack the actor's Adam state")?),
         bytes_entry(&format!("{prefix}critic_optim"), agent.critic_optim.into_bytes().context("cannot pack the critics' Adam state")?),
-    ])
+    ];
+    if let Some(r) = &agent.recurrent {
+        let mut store = BurnpackStore::from_bytes(None);
+        r.gru.clone().save_into(&mut store).context("cannot pack the GRU")?;
+        entries.push(bytes_entry(&format!("{prefix}gru"), store.get_bytes().context("cannot pack the GRU")?));
+        entries.push(bytes_entry(&format!("{prefix}gru_optim"), r.optim.into_bytes().context("cannot pack the GRU's Adam state")?));
+    }
+    if let Some(e) = &agent.encoder {
+        let mut store = BurnpackStore::from_bytes(None);
+        e.net.clone().save_into(&mut store).context("cannot pack the trained encoder")?;
+        entries.push(bytes_entry(&format!("{prefix}encoder"), store.get_bytes().context("cannot pack the trained encoder")?));
+        entries.push(bytes_entry(&format!("{prefix}encoder_optim"), e.optim.into_bytes().context("cannot pack the encoder's Adam state")?));
+    }
+    Ok(entries)
 }
 
 /// The entries `{prefix}replay.*` of a replay buffer's valid rows.
@@ -120,10 +133,24 @@ pub fn entry(reader: &Reader, name: &str) -> Result<Vec<u8>> {
     reader.tensor_data(name).with_context(|| format!("cannot read entry `{name}`"))
 }
 
-/// Restores the networks alone (entry `{prefix}nets`) into `agent` (built with the same config).
+/// The entries of [`td3_entries`] that a policy file keeps: the networks without their Adam
+/// states ([`load_nets`] reads them).
+pub const NET_ENTRIES: [&str; 3] = ["nets", "gru", "encoder"];
+
+/// Restores the networks alone (entry `{prefix}nets`, `{prefix}gru` for a learner with a
+/// GRU, `{prefix}encoder` for one with a trained encoder) into `agent` (built with the same
+/// config).
 pub fn load_nets(reader: &Reader, prefix: &str, agent: &mut Td3) -> Result<()> {
     let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, &format!("{prefix}nets"))?)));
     agent.nets.load_from(&mut store).with_context(|| format!("entry `{prefix}nets` does not fit the configured networks"))?;
+    if let Some(r) = agent.recurrent.as_mut() {
+        let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, &format!("{prefix}gru"))?)));
+        r.gru.load_from(&mut store).with_context(|| format!("entry `{prefix}gru` does not fit the configured GRU"))?;
+    }
+    if let Some(e) = agent.encoder.as_mut() {
+        let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, &format!("{prefix}encoder"))?)));
+        e.net.load_from(&mut store).with_context(|| format!("entry `{prefix}encoder` does not fit the configured encoder"))?;
+    }
     Ok(())
 }
 
@@ -136,6 +163,12 @@ pub fn load_td3(reader: &Reader, prefix: &str, agent: &mut Td3, updates: u64, rn
     };
     agent.actor_optim = optim("actor_optim", agent.actor_optim.clone())?;
     agent.critic_optim = optim("critic_optim", agent.critic_optim.clone())?;
+    if let Some(r) = agent.recurrent.as_mut() {
+        r.optim = optim("gru_optim", r.optim.clone())?;
+    }
+    if let Some(e) = agent.encoder.as_mut() {
+        e.optim = optim("encoder_optim", e.optim.clone())?;
+    }
     agent.updates = updates;
     agent.rng = rng;
     Ok(())

@@ -14,6 +14,13 @@
 //! 4. every `policy_delay` critic updates: actor loss `−mean Q1(s, π(s))` with the critic's
 //!    parameters detached (no critic gradients computed), one Adam step, then Polyak
 //!    averaging of both target networks.
+//!
+//! With a [`Recurrent`] layer (Fig. 4's recurrent setup), an observation row ends in the GRU's
+//! state before it (`[x | h]`, R2D2's stored state), actor and critic see `[x | GRU(x, h)]`,
+//! and the GRU learns from the critic's loss through that one step; the TD target uses its
+//! current weights (no target copy). With a [`TrainedEncoder`] (Fig. 4's concurrent setup),
+//! a row starts with a packed grid that a VAE's encoder, trained the same way, turns into the
+//! latent the networks see.
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -23,8 +30,12 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
+use burn::nn::{Gru, GruConfig};
+
 use super::mlp::MlpStack;
 use super::replay::ReplayBuffer;
+use crate::agent::features::unpack_grids;
+use crate::vae::EncoderNet;
 
 /// TD3 hyperparameters. Defaults are Fujimoto et al.'s (the paper's reference code), with
 /// Adam's ε from PyTorch.
@@ -132,6 +143,50 @@ pub struct Td3 {
     /// A copy of the replay's rows on the learner's device, when it is not the host
     /// ([`Td3::keep_replay_on_device`]).
     device_replay: Option<DeviceReplay>,
+    /// A GRU between the observation and both networks ([`Td3::with_recurrent`]).
+    pub(crate) recurrent: Option<Recurrent>,
+    /// An encoder between the observation's packed grid and both networks
+    /// ([`Td3::with_trained_encoder`]).
+    pub(crate) encoder: Option<TrainedEncoder>,
+}
+
+/// A grid encoder over the first `packed` floats of an observation row (a packed grid,
+/// [`crate::agent::features::pack_grid`]), on the autodiff device, with its own Adam.
+pub struct TrainedEncoder {
+    pub(crate) net: EncoderNet,
+    pub(crate) optim: ModuleOptimizer,
+    pub packed: usize,
+}
+
+impl TrainedEncoder {
+    /// `[B, obs_dim]` rows `[packed grid | rest]` → `[μ | rest]`.
+    fn features(net: &EncoderNet, packed: usize, obs: Tensor<2>) -> Tensor<2> {
+        let d = obs.dims()[1];
+        let latent = net.forward(unpack_grids(obs.clone().narrow(1, 0, packed), net.size));
+        match d - packed {
+            0 => latent,
+            rest => Tensor::cat(vec![latent, obs.narrow(1, packed, rest)], 1),
+        }
+    }
+}
+
+/// A GRU of `hidden` units over the first `obs_dim − hidden` floats of an observation row,
+/// from the state in its last `hidden`; on the autodiff device, with its own Adam.
+pub struct Recurrent {
+    pub(crate) gru: Gru,
+    pub(crate) optim: ModuleOptimizer,
+    pub hidden: usize,
+}
+
+impl Recurrent {
+    /// `[B, obs_dim]` rows `[x | h]` → `[x | GRU(x, h)]`.
+    fn features(gru: &Gru, hidden: usize, obs: Tensor<2>) -> Tensor<2> {
+        let d = obs.dims()[1];
+        let x = obs.clone().narrow(1, 0, d - hidden);
+        let h = obs.narrow(1, d - hidden, hidden);
+        let next = gru.forward(x.clone().unsqueeze_dim::<3>(1), Some(h)).squeeze_dim::<2>(1);
+        Tensor::cat(vec![x, next], 1)
+    }
 }
 
 /// The rows of a [`ReplayBuffer`] on the learner's device, `[capacity, row_width]`, brought up
@@ -180,13 +235,19 @@ impl Td3 {
     /// Networks initialised from `seed`, on `device` (a plain device such as `Device::flex()`).
     /// Also turns on [`super::flush_subnormals`].
     pub fn new(cfg: Td3Config, obs_dim: usize, act_dim: usize, device: &Device, seed: u64) -> Self {
+        Self::seeing(cfg, obs_dim, obs_dim, act_dim, device, seed)
+    }
+
+    /// [`Td3::new`] for rows of `obs_dim` floats that a front turns into `seen_dim` before
+    /// the networks ([`Td3::with_trained_encoder`]).
+    pub fn seeing(cfg: Td3Config, obs_dim: usize, seen_dim: usize, act_dim: usize, device: &Device, seed: u64) -> Self {
         super::flush_subnormals();
         let device = device.clone().inner();
         let ad = device.clone().autodiff();
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
         let sizes = |input: usize, output: usize| [&[input][..], &cfg.hidden, &[output]].concat();
-        let actor = MlpStack::new(1, &sizes(obs_dim, act_dim), &mut rng, &ad);
-        let critic = MlpStack::new(2, &sizes(obs_dim + act_dim, 1), &mut rng, &ad);
+        let actor = MlpStack::new(1, &sizes(seen_dim, act_dim), &mut rng, &ad);
+        let critic = MlpStack::new(2, &sizes(seen_dim + act_dim, 1), &mut rng, &ad);
         let nets = Td3Nets { actor_target: actor.valid(), critic_target: critic.valid(), actor, critic };
         let adam = AdamConfig::new().with_epsilon(cfg.adam_epsilon);
         Self {
@@ -200,8 +261,49 @@ impl Td3 {
             rng,
             staging: Vec::new(),
             device_replay: None,
+            recurrent: None,
+            encoder: None,
             cfg,
         }
+    }
+
+    /// This learner with a GRU of `hidden` units: its observation rows end in the state
+    /// before the step, `obs_dim − hidden` floats before it ([`Recurrent`]). Initialised from
+    /// `seed`, like the networks.
+    pub fn with_recurrent(mut self, hidden: usize, seed: u64) -> Self {
+        assert!(hidden > 0 && hidden < self.obs_dim, "a GRU state of {hidden} in rows of {}", self.obs_dim);
+        let ad = self.device.clone().autodiff();
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let gru = crate::vae::seeded(GruConfig::new(self.obs_dim - hidden, hidden, true).init(&ad), &mut rng);
+        let optim = AdamConfig::new().with_epsilon(self.cfg.adam_epsilon).init();
+        self.recurrent = Some(Recurrent { gru, optim, hidden });
+        self
+    }
+
+    /// This learner with `net` (on the autodiff device) encoding the first `packed` floats of
+    /// each row, a packed grid ([`TrainedEncoder`]); built [`Td3::seeing`] the encoding's width.
+    pub fn with_trained_encoder(mut self, net: EncoderNet, packed: usize) -> Self {
+        let seen = self.nets.actor.layers[0].weight.dims()[1];
+        assert_eq!(seen, self.obs_dim - packed + net.latent(), "the networks see the encoding in the packed grid's place");
+        let optim = AdamConfig::new().with_epsilon(self.cfg.adam_epsilon).init();
+        self.encoder = Some(TrainedEncoder { net, optim, packed });
+        self
+    }
+
+    /// `[N, obs_dim]` rows → what actor and critic see: the rows themselves, or with a GRU
+    /// `[x | GRU(x, h)]`, or with an encoder `[μ | rest]`; through the front's autodiff weights
+    /// where `online` (the critics' loss reaches it), its plain copy otherwise.
+    fn seen_by(&self, obs: Tensor<2>, online: bool) -> Tensor<2> {
+        match (&self.recurrent, &self.encoder) {
+            (Some(r), _) => Recurrent::features(&if online { r.gru.clone() } else { r.gru.valid() }, r.hidden, obs),
+            (_, Some(e)) => TrainedEncoder::features(&if online { e.net.clone() } else { e.net.valid() }, e.packed, obs),
+            _ => obs,
+        }
+    }
+
+    /// [`Td3::seen_by`] on the plain device.
+    fn seen(&self, obs: Tensor<2>) -> Tensor<2> {
+        self.seen_by(obs, false)
     }
 
     pub fn config(&self) -> &Td3Config {
@@ -228,10 +330,20 @@ impl Td3 {
     /// The deterministic policy for N envs in one forward pass: `obs` `[N, obs_dim]` →
     /// `actions` `[N, act_dim]` in `[-1, 1]`.
     pub fn act(&self, obs: &[f32], actions: &mut [f32]) {
+        self.act_with_state(obs, actions);
+    }
+
+    /// [`Td3::act`], and with a GRU its state after each row `[N, hidden]` (the state the
+    /// next observation carries, from the same forward pass); `None` without one.
+    pub fn act_with_state(&self, obs: &[f32], actions: &mut [f32]) -> Option<Vec<f32>> {
         let n = obs.len() / self.obs_dim;
-        let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, self.obs_dim]), &self.device).unsqueeze::<3>();
-        let y = policy(&self.nets.actor.valid(), x).into_data();
+        let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, self.obs_dim]), &self.device);
+        let seen = self.seen(x);
+        let y = policy(&self.nets.actor.valid(), seen.clone().unsqueeze::<3>()).into_data();
         actions.copy_from_slice(y.as_slice::<f32>().expect("f32 actions"));
+        let r = self.recurrent.as_ref()?;
+        let state = seen.narrow(1, self.obs_dim - r.hidden, r.hidden);
+        Some(state.into_data().try_to_vec::<f32>().expect("f32 states"))
     }
 
     /// Both critics' values for N pairs: `obs` `[N, obs_dim]`, `actions` `[N, act_dim]` in
@@ -240,7 +352,7 @@ impl Td3 {
         let n = obs.len() / self.obs_dim;
         let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [n, self.obs_dim]), &self.device);
         let a = Tensor::<2>::from_data(TensorData::new(actions.to_vec(), [n, self.act_dim]), &self.device);
-        let q = self.nets.critic.valid().forward(Tensor::cat(vec![x, a], 1).unsqueeze());
+        let q = self.nets.critic.valid().forward(Tensor::cat(vec![self.seen(x), a], 1).unsqueeze());
         q.into_data().try_to_vec::<f32>().expect("f32 values")
     }
 
@@ -299,20 +411,34 @@ impl Td3 {
         let (next_obs, not_terminated, noise) = (col(o + a + 1, o), col(2 * o + a + 1, 1), col(row, a));
 
         // 2. TD target on the plain device: [B, 1].
+        let next_obs = self.seen(next_obs);
         let next_action = (policy(&self.nets.actor_target, next_obs.clone().unsqueeze()) + noise.unsqueeze()).clamp(-1.0, 1.0);
         let next_q = self.nets.critic_target.forward(Tensor::cat(vec![next_obs.unsqueeze(), next_action], 2));
         let next_q = next_q.min_dim(0).reshape([b, 1]);
         let target = reward + not_terminated * next_q.mul_scalar(self.cfg.gamma);
 
-        // 3. Both critics: one forward [2, B, 1], one backward, one Adam step.
-        let obs = Tensor::from_inner(obs).unsqueeze::<3>();
-        let q = self.nets.critic.forward(Tensor::cat(vec![obs.clone(), Tensor::from_inner(action).unsqueeze()], 2));
+        // 3. Both critics: one forward [2, B, 1], one backward, one Adam step (and one of the
+        // GRU or the encoder, which the critics' loss reaches through what they see).
+        let obs = self.seen_by(Tensor::from_inner(obs), true);
+        let q = self.nets.critic.forward(Tensor::cat(vec![obs.clone().unsqueeze::<3>(), Tensor::from_inner(action).unsqueeze()], 2));
         let critic_loss = (q - Tensor::from_inner(target).unsqueeze::<3>()).square().sum().div_scalar(b as f32);
         let mut losses = Td3Losses { critic: critic_loss.clone().into_scalar::<f32>(), actor: None };
-        let grads = GradientsParams::from_grads(critic_loss.backward(), &self.nets.critic);
         let lr = self.cfg.learning_rate;
+        let mut all = critic_loss.backward();
+        let grads = GradientsParams::from_module(&mut all, &self.nets.critic);
         self.nets.critic = self.critic_optim.step(lr, self.nets.critic.clone(), grads);
+        if let Some(r) = self.recurrent.as_mut() {
+            let grads = GradientsParams::from_module(&mut all, &r.gru);
+            r.gru = r.optim.step(lr, r.gru.clone(), grads);
+        }
+        if let Some(e) = self.encoder.as_mut() {
+            let grads = GradientsParams::from_module(&mut all, &e.net);
+            e.net = e.optim.step(lr, e.net.clone(), grads);
+        }
         self.updates += 1;
+        // The actor sees the front's output as a given.
+        let front = self.recurrent.is_some() || self.encoder.is_some();
+        let obs = if front { obs.detach() } else { obs }.unsqueeze::<3>();
 
         // 4. Delayed policy update and Polyak averaging of the targets.
         if self.updates.is_multiple_of(self.cfg.policy_delay as u64) {

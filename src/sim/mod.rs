@@ -5,4 +5,4 @@ pub mod sensor;
 pub mod vecenv;
 
 pub use robot::{Action, RobotState};
-pub use vecenv::{EpisodeInfo, StepOutput, StepTiming, VecEnv};
+pub use vecenv::{Arrival, EpisodeInfo, FinalObservations, StepOutput, StepTiming, VecEnv};

@@ -63,6 +63,9 @@ pub struct RobotParams {
     pub max_substep_length: f32,
     /// Robot centre to pole centre distance that counts as reached, m.
     pub reach_distance: f32,
+    /// Whether reaching the target ends the step's motion there (the simulator ends the
+    /// episode); off where the robot must say itself that it has arrived ([`crate::sim::Arrival`]).
+    pub stop_on_reach: bool,
 }
 
 impl RobotParams {
@@ -78,6 +81,7 @@ impl RobotParams {
             dt: 1.0 / r.control_hz,
             max_substep_length: r.max_substep_length,
             reach_distance: cfg.reach_distance(),
+            stop_on_reach: true,
         }
     }
 }
@@ -143,7 +147,9 @@ pub fn step(state: &mut RobotState, cmd: Action, world: &World, p: &RobotParams)
         events.distance += Vec2::new(dx, dy).length();
         if next.distance_squared(world.target) <= p.reach_distance * p.reach_distance {
             events.reached = true;
-            return events;
+            if p.stop_on_reach {
+                return events;
+            }
         }
     }
     events

@@ -11,6 +11,12 @@
 //! A collision ends the episode (the paper's design), unless a trainer asked otherwise with
 //! [`VecEnv::set_collisions_end_episodes`]: then it costs the collision reward and stops
 //! the robot at the wall, and the episode goes on.
+//!
+//! Reaching the target ends the episode in success ([`Arrival::Simulator`]), unless the
+//! robot must say itself that it has arrived ([`Arrival::Declared`], as a deployed robot
+//! does with the paper's `p3`): then reaching ends nothing, and an episode ends in success
+//! only where [`VecEnv::step_with_stops`] is told to stop it while the robot is within the
+//! reach distance; a stop anywhere else is a failure.
 
 use std::borrow::Cow;
 use std::time::{Duration, Instant};
@@ -49,6 +55,18 @@ pub struct EpisodeInfo {
     pub shortest_path: Option<f32>,
 }
 
+/// Who says that the target is reached.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Arrival {
+    /// The simulator: reaching the target ends the episode in success (the paper's training
+    /// and evaluation).
+    #[default]
+    Simulator,
+    /// The robot: its stop signal ends the episode, in success where it is within the reach
+    /// distance then.
+    Declared,
+}
+
 /// Final observations of the envs that finished in the last step (before autoreset).
 #[derive(Debug, Clone, Default)]
 pub struct FinalObservations {
@@ -85,6 +103,12 @@ pub struct StepOutput<'a> {
     pub truncated: &'a [bool],
     /// The robot collided in this step (ending its episode, unless collisions do not).
     pub collided: &'a [bool],
+    /// The robot ends the step within the reach distance of the target (before autoreset):
+    /// the ground truth of a stop signal. Under [`Arrival::Simulator`] only where the step
+    /// reached it, as reaching ends the episode.
+    pub at_target: &'a [bool],
+    /// Who ended episodes at the target in this step.
+    pub arrival: Arrival,
     /// `Some` for the envs whose episode ended in this step.
     pub info: &'a [Option<EpisodeInfo>],
     pub final_obs: &'a FinalObservations,
@@ -172,6 +196,7 @@ pub struct VecEnv {
     terminated: Vec<bool>,
     truncated: Vec<bool>,
     collided: Vec<bool>,
+    at_target: Vec<bool>,
     info: Vec<Option<EpisodeInfo>>,
     done: Vec<bool>,
     /// Whether failed episodes get their geodesic too (a Dijkstra per episode end, costly
@@ -179,6 +204,10 @@ pub struct VecEnv {
     geodesic_for_failures: bool,
     /// Whether a collision ends the episode ([`VecEnv::set_collisions_end_episodes`]).
     collisions_end_episodes: bool,
+    /// The stops of the current step ([`VecEnv::step_with_stops`]), one per env.
+    stops: Vec<bool>,
+    /// The envs held still this step ([`VecEnv::step_holding`]), one per env.
+    holds: Vec<bool>,
     timing: StepTiming,
 }
 
@@ -211,10 +240,13 @@ impl VecEnv {
             terminated: vec![false; n],
             truncated: vec![false; n],
             collided: vec![false; n],
+            at_target: vec![false; n],
             info: vec![None; n],
             done: vec![false; n],
             geodesic_for_failures: false,
             collisions_end_episodes: true,
+            stops: vec![false; n],
+            holds: vec![false; n],
             timing: StepTiming::default(),
         })
     }
@@ -285,6 +317,17 @@ impl VecEnv {
         self.collisions_end_episodes = on;
     }
 
+    /// Who ends an episode at the target ([`Arrival`]); [`Arrival::Simulator`] by default.
+    pub fn set_arrival(&mut self, arrival: Arrival) {
+        self.robot.stop_on_reach = arrival == Arrival::Simulator;
+    }
+
+    /// Who ends an episode at the target: the robot's kinematics stop at the target exactly
+    /// where the simulator does.
+    pub fn arrival(&self) -> Arrival {
+        if self.robot.stop_on_reach { Arrival::Simulator } else { Arrival::Declared }
+    }
+
     /// Time spent per phase since the last call.
     pub fn take_timing(&mut self) -> StepTiming {
         std::mem::take(&mut self.timing)
@@ -310,10 +353,41 @@ impl VecEnv {
 
     /// Applies one action per env (`actions.len() == len()`), then autoresets finished envs.
     pub fn step(&mut self, actions: &[Action]) -> Result<StepOutput<'_>> {
+        self.step_with_stops(actions, &[])
+    }
+
+    /// As [`VecEnv::step`], where under [`Arrival::Declared`] the robot of every env whose
+    /// `stops` entry is true stays where it is and its episode ends: in success if it is
+    /// within the reach distance of the target, else as a failure. `stops` is empty (no
+    /// stop) or one per env.
+    pub fn step_with_stops(&mut self, actions: &[Action], stops: &[bool]) -> Result<StepOutput<'_>> {
+        self.step_controlled(actions, stops, &[])
+    }
+
+    /// As [`VecEnv::step`], where every env whose `holds` entry is true ignores its action and
+    /// does not take a step: it stays as it is, earns nothing, ends nothing and counts no step
+    /// (Gymnasium's next-step autoreset, where the step after an episode's end hands out the
+    /// new episode's first observation). `holds` is empty (none held) or one per env.
+    pub fn step_holding(&mut self, actions: &[Action], holds: &[bool]) -> Result<StepOutput<'_>> {
+        self.step_controlled(actions, &[], holds)
+    }
+
+    fn step_controlled(&mut self, actions: &[Action], stops: &[bool], holds: &[bool]) -> Result<StepOutput<'_>> {
         anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
+        anyhow::ensure!(holds.is_empty() || holds.len() == self.len(), "step got {} holds for {} envs", holds.len(), self.len());
         anyhow::ensure!(!self.worlds.is_empty(), "step called before reset");
+        anyhow::ensure!(stops.is_empty() || stops.len() == self.len(), "step got {} stops for {} envs", stops.len(), self.len());
+        anyhow::ensure!(
+            !stops.contains(&true) || self.arrival() == Arrival::Declared,
+            "a stop ends an episode only where the robot declares its arrival (VecEnv::set_arrival)"
+        );
+        self.stops.fill(false);
+        self.stops[..stops.len()].copy_from_slice(stops);
+        self.holds.fill(false);
+        self.holds[..holds.len()].copy_from_slice(holds);
         let t0 = Instant::now();
         let (robot, rew, max_steps, noise, collisions_end) = (&self.robot, &self.reward_cfg, self.max_steps, &self.odom_noise, self.collisions_end_episodes);
+        let declared = self.arrival() == Arrival::Declared;
         (
             self.states.par_iter_mut(),
             self.episodes.par_iter_mut(),
@@ -323,15 +397,31 @@ impl VecEnv {
             self.reward.par_iter_mut(),
             self.terminated.par_iter_mut(),
             self.truncated.par_iter_mut(),
-            self.collided.par_iter_mut(),
+            (self.collided.par_iter_mut(), self.at_target.par_iter_mut(), self.stops.par_iter(), self.holds.par_iter()),
             self.info.par_iter_mut(),
             self.obs.velocity.par_chunks_mut(2),
             self.obs.odometry.par_chunks_mut(3),
         )
             .into_par_iter()
-            .for_each(|(state, ep, world, rng, &action, reward, term, trunc, collided, info, vel, odom)| {
+            .for_each(|(state, ep, world, rng, &action, reward, term, trunc, (collided, at_target, &stop, &hold), info, vel, odom)| {
                 let before = *state;
-                let ev = robot::step(state, action, world, robot);
+                let within = |s: &RobotState| s.position().distance_squared(world.target) <= robot.reach_distance * robot.reach_distance;
+                if hold {
+                    (*reward, *term, *trunc, *collided, *at_target, *info) = (0.0, false, false, false, within(state), None);
+                    vel.copy_from_slice(&[state.v, state.omega]);
+                    odom.fill(0.0);
+                    return;
+                }
+                let mut ev = if stop {
+                    state.v = 0.0;
+                    state.omega = 0.0;
+                    robot::StepEvents { reached: within(state), ..Default::default() }
+                } else {
+                    robot::step(state, action, world, robot)
+                };
+                *at_target = if declared { within(state) } else { ev.reached };
+                // Passing the target ends nothing where the robot must stop there itself.
+                ev.reached &= !declared || stop;
                 ep.steps += 1;
                 ep.path_length += ev.distance;
                 *reward = if ev.reached {
@@ -344,7 +434,7 @@ impl VecEnv {
                 ep.return_env += *reward;
                 ep.collided |= ev.collided;
                 *collided = ev.collided;
-                *term = ev.reached || (ev.collided && collisions_end);
+                *term = ev.reached || stop || (ev.collided && collisions_end);
                 *trunc = !*term && ep.steps >= max_steps;
                 *info = (*term || *trunc).then_some(EpisodeInfo {
                     success: ev.reached,
@@ -413,15 +503,35 @@ impl VecEnv {
             self.sensor.sense(&self.worlds, &self.states, Rows::Only(&self.done), &mut self.obs)?;
         }
         self.timing.reset += t2.elapsed();
-        Ok(StepOutput {
+        Ok(self.last_output())
+    }
+
+    /// Swaps the observation buffers with `spare` (shaped as [`VecEnv::obs`]): `spare` gets
+    /// the current observations without a copy. What the env keeps in exchange is stale until
+    /// the next step or reset, which rewrite every row of every field; so `spare`'s contents
+    /// stay valid until the step after next (double buffering, for callers that hand out
+    /// views of the buffers).
+    pub fn swap_obs(&mut self, spare: &mut Observations) {
+        assert!(
+            (spare.n, spare.beams, spare.far_floats, spare.near_floats) == (self.obs.n, self.obs.beams, self.obs.far_floats, self.obs.near_floats),
+            "a spare buffer shaped as the env's observations"
+        );
+        std::mem::swap(&mut self.obs, spare);
+    }
+
+    /// What the last step returned (after [`VecEnv::reset`]: nothing ended, nothing earned).
+    pub fn last_output(&self) -> StepOutput<'_> {
+        StepOutput {
             obs: &self.obs,
             states: &self.states,
             reward: &self.reward,
             terminated: &self.terminated,
             truncated: &self.truncated,
             collided: &self.collided,
+            at_target: &self.at_target,
+            arrival: self.arrival(),
             info: &self.info,
             final_obs: &self.final_obs,
-        })
+        }
     }
 }

@@ -40,12 +40,13 @@ use super::{CsvRow, Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Win
 use crate::agent::features::EnvMemory;
 use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Known, Layer, LayerSettings, Motion, P3, Subgoal, f2, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
-use crate::rl::checkpoint::{bytes_entry, float_entry, floats, load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::checkpoint::{NET_ENTRIES, bytes_entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::noise::EnvNoise;
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::run::{RunFile, RunFolder, encoder_file, load_p3};
 use crate::sim::VecEnv;
+use crate::sim::sensor::Observations;
 use crate::vae::GridKind;
 
 /// Value of the checkpoint's `format` metadata entry.
@@ -107,28 +108,36 @@ struct Learner {
     running: Option<f32>,
     hindsight: bool,
     window: LayerWindow,
+    /// A frozen layer (`hrl.frozen_lower`) stores nothing and learns nothing.
+    frozen: bool,
 }
 
 impl Learner {
-    fn new(settings: &LayerSettings, td3: &Td3) -> Self {
+    fn new(settings: &LayerSettings, td3: &Td3, frozen: bool) -> Self {
+        // A frozen layer's replay is never filled.
+        let capacity = if frozen { 1 } else { settings.buffer_size };
         Self {
             settings: settings.clone(),
-            replay: ReplayBuffer::new(settings.buffer_size, td3.obs_dim(), td3.act_dim()),
+            replay: ReplayBuffer::new(capacity, td3.obs_dim(), td3.act_dim()),
             credit: 0.0,
             running: None,
             hindsight: true,
             window: LayerWindow::default(),
+            frozen,
         }
     }
 
     /// The layer acts uniformly at random until its replay holds `learning_starts` transitions.
     fn warming_up(&self) -> bool {
-        self.replay.len() < self.settings.learning_starts
+        !self.frozen && self.replay.len() < self.settings.learning_starts
     }
 
     /// Stores `t`, owes its updates, and follows the running reward, which ends hindsight
     /// transitions for good once it passes `hindsight_until`.
     fn store(&mut self, t: &Transition) {
+        if self.frozen {
+            return;
+        }
         self.replay.push(&t.obs, &t.action, &[t.reward], &t.next, &[t.terminal]);
         self.credit += self.settings.updates_per_transition;
         self.window.transitions += 1;
@@ -147,6 +156,9 @@ impl Learner {
     /// The updates owed, on `td3`, once the replay holds a batch and the warm-up is over (owed
     /// updates lapse before); how many were made.
     fn learn(&mut self, td3: &mut Td3) -> u64 {
+        if self.frozen {
+            return 0;
+        }
         if self.settings.updates_per_vec_step > 0.0 {
             self.credit += self.settings.updates_per_vec_step;
         }
@@ -171,7 +183,7 @@ impl Learner {
     }
 }
 
-/// Latents of one class for `p3`, a ring.
+/// Input rows of one class for `p3`, a ring.
 #[derive(Debug, Clone, PartialEq)]
 struct LatentRing {
     width: usize,
@@ -268,6 +280,7 @@ fn curves(title: &str, rows: &[HrlRow]) -> Vec<Chart> {
                 name: format!("L{}", k + 1),
                 color: colors[k],
                 points: rows.iter().map(|r| (r.common.step as f64, f(&r.layers[k]))).filter(|p| p.1.is_finite()).collect(),
+                dashed: false,
             })
             .collect(),
     };
@@ -303,16 +316,21 @@ struct Explorer<'a> {
     rng: &'a mut Pcg64Mcg,
     settings: &'a HrlSettings,
     warm_up: [bool; 3],
+    /// Layers that do not learn (`hrl.frozen_lower`) act as trained.
+    frozen: [bool; 3],
     /// Each layer's noise std per env.
     noise: &'a [EnvNoise; 3],
 }
 
 impl Explore for Explorer<'_> {
     fn test(&mut self, layer: Layer) -> bool {
-        !self.warm_up[idx(layer)] && self.rng.random::<f32>() < self.settings.test_probability
+        !self.frozen[idx(layer)] && !self.warm_up[idx(layer)] && self.rng.random::<f32>() < self.settings.test_probability
     }
 
     fn perturb(&mut self, layer: Layer, env: usize, action: &mut [f32]) {
+        if self.frozen[idx(layer)] {
+            return;
+        }
         let l = layer_settings(self.settings, layer);
         if self.warm_up[idx(layer)] || self.rng.random::<f32>() < l.random_action_probability {
             action.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
@@ -365,9 +383,12 @@ struct P3Samples {
 
 impl P3Samples {
     /// A new sample, first scored against its label.
-    fn add(&mut self, p3: &P3, latent: &[f32], reached: bool) {
-        self.counts.add(p3.fires(latent)[0], reached);
-        self.rings[if reached { 0 } else { 1 }].push(latent);
+    /// New samples `[R, p3.dim()]`, all of one class.
+    fn add(&mut self, p3: &P3, inputs: &[f32], reached: bool) {
+        for (x, fired) in inputs.chunks_exact(p3.dim()).zip(p3.fires(inputs)) {
+            self.counts.add(fired, reached);
+            self.rings[if reached { 0 } else { 1 }].push(x);
+        }
     }
 
     /// The window's columns start again.
@@ -385,9 +406,24 @@ fn layer_agent(agent: &mut HrlAgent, layer: Layer) -> &mut Td3 {
 }
 
 impl HrlTrainer {
-    /// A fresh run with the far and near encoders' weights files' bytes, on `device`.
+    /// A fresh run with the far and near encoders' weights files' bytes, on `device`; with
+    /// `hrl.frozen_lower`, that run's encoders, L1 and L2 instead.
     pub fn new(cfg: RunConfig, far: Vec<u8>, near: Vec<u8>, device: &TrainDevice) -> Result<Self> {
-        Self::start(cfg, [far, near], device, 0)
+        let Some(dir) = cfg.run.hrl.frozen_lower.clone() else { return Self::start(cfg, [far, near], device, 0) };
+        let source = RunFolder::open(&dir).context("field `hrl.frozen_lower`")?;
+        anyhow::ensure!(source.cfg.run.agent == crate::run::AgentKind::Hrl, "field `hrl.frozen_lower`: {} is not a hierarchy's run", dir.display());
+        anyhow::ensure!(
+            source.cfg.run.hrl.with_top_of(&cfg.run.hrl) == cfg.run.hrl,
+            "field `hrl.frozen_lower`: every [hrl] field but L3's own (l3, l3_*, p3) must be the frozen run's ({})",
+            dir.display()
+        );
+        let bytes = [source.encoder(GridKind::Far, &device.burn)?, source.encoder(GridKind::Near, &device.burn)?];
+        let mut t = Self::start(cfg, bytes, device, 0)?;
+        let file = source.file(crate::run::POLICY_FILE, POLICY_FORMAT)?;
+        for layer in [Layer::L1, Layer::L2] {
+            load_nets(&file.reader, PREFIX[idx(layer)], layer_agent(&mut t.agent, layer)).with_context(|| format!("cannot load {}", file.path.display()))?;
+        }
+        Ok(t)
     }
 
     fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &TrainDevice, resumes: u64) -> Result<Self> {
@@ -396,8 +432,8 @@ impl HrlTrainer {
         let env = cfg.training_env(device)?;
         let h = &cfg.run.hrl;
         agent.validate_sensor(env.obs().beams)?;
-        let zf = agent.far.latent();
-        let learners = [(&h.l1, &agent.l1), (&h.l2, &agent.l2), (&h.l3, &agent.l3)].map(|(l, td3)| Learner::new(l, td3));
+        let frozen = h.frozen_lower.is_some();
+        let learners = [(&h.l1, &agent.l1, frozen), (&h.l2, &agent.l2, frozen), (&h.l3, &agent.l3, false)].map(|(l, td3, f)| Learner::new(l, td3, f));
         if device.gpu.is_some() {
             LAYERS.into_iter().for_each(|layer| layer_agent(&mut agent, layer).keep_replay_on_device());
         }
@@ -411,7 +447,7 @@ impl HrlTrainer {
             noise: [&h.l1, &h.l2, &h.l3].map(|l| EnvNoise::new(n, l.exploration_noise, l.exploration_noise_range)),
             known: Known::new(n),
             p3: P3Samples {
-                rings: [LatentRing::new(h.p3.buffer_size, zf), LatentRing::new(h.p3.buffer_size, zf)],
+                rings: [LatentRing::new(h.p3.buffer_size, agent.p3.dim()), LatentRing::new(h.p3.buffer_size, agent.p3.dim())],
                 loss_sum: 0.0,
                 updates: 0,
                 counts: DetectorCounts::default(),
@@ -451,7 +487,6 @@ impl HrlTrainer {
         let s = &cfg.run.hrl;
         let robot = &agent.robot;
         let n = env.len();
-        let zf = agent.far.latent();
         let [d1, d2, d3] = [0, 1, 2].map(|k| learners[k].replay.obs_dim());
         let [a1, a2, a3] = [0, 1, 2].map(|k| learners[k].replay.act_dim());
 
@@ -459,14 +494,15 @@ impl HrlTrainer {
         let t_encode = Instant::now();
         let mut actions = vec![Default::default(); n];
         let warm_up = learners.each_ref().map(Learner::warming_up);
-        let issued = agent.act_known(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up, noise }, &mut actions, known);
+        let frozen = learners.each_ref().map(|l| l.frozen);
+        let issued = agent.act_known(layers, memory, env.obs(), &mut Explorer { rng, settings: s, warm_up, frozen, noise }, &mut actions, known);
         known.clear();
         for (k, &i) in issued.goal_rows.iter().enumerate() {
             let obs = &issued.l3_obs[k * d3..(k + 1) * d3];
             spans[i].goal = Pending { obs: obs.to_vec(), action: issued.l3_action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
             spans[i].under_goal.clear();
             // L3 never acts where the target is reached (that ends the episode).
-            p3.add(&agent.p3, &obs[..zf], false);
+            p3.add(&agent.p3, &agent.p3.l3_inputs(&agent.far, env.obs(), i, obs, &agent.observations[2]), false);
         }
         for (k, &i) in issued.sub_rows.iter().enumerate() {
             spans[i].subgoal = Pending {
@@ -493,10 +529,7 @@ impl HrlTrainer {
         if !running.is_empty() && s.p3.negatives_per_step > 0 {
             let t_encode = Instant::now();
             let rows: Vec<usize> = (0..s.p3.negatives_per_step).map(|_| running[rng.random_range(0..running.len())]).collect();
-            let latents = agent.far.encode_rows(out.obs, &rows);
-            for latent in latents.chunks_exact(zf) {
-                p3.add(&agent.p3, latent, false);
-            }
+            p3.add(&agent.p3, &agent.p3.encode_inputs(&agent.far, out.obs, &rows), false);
             window.encode_s += t_encode.elapsed().as_secs_f64();
         }
 
@@ -588,6 +621,7 @@ impl HrlTrainer {
 
         // 5. L3 stores its span where the goal ended; L2 its hindsight goals where it missed;
         // p3 the final observations.
+        let next_obs: &Observations = &next;
         for (k, &i) in goal_rows.iter().enumerate() {
             let (a, e, p) = (adv[i], layers[i], &spans[i].goal);
             let next = &l3_next[k * d3..(k + 1) * d3];
@@ -613,7 +647,7 @@ impl HrlTrainer {
                 hindsight_goals(Layer::L2, &spans[i].under_goal, achieved, rule, learners[1].hindsight, !a.d2, |m| s.l2_extra(f2(achieved, m)).to_vec());
             learners[1].store_all(relabelled);
             if let Some(info) = infos[i] {
-                p3.add(&agent.p3, &next[..zf], info.success);
+                p3.add(&agent.p3, &agent.p3.l3_inputs(&agent.far, next_obs, i, next, &agent.observations[2]), info.success);
             }
         }
 
@@ -708,7 +742,8 @@ impl HrlTrainer {
             tensors.push(float_entry(name, &ring.data[..ring.len * ring.width], vec![ring.len, ring.width]));
         }
         // The policy file: the networks alone, without Adam states and replay.
-        let nets: Vec<PackTensor> = tensors.iter().filter(|t| t.name == "p3.net" || PREFIX.iter().any(|p| t.name == format!("{p}nets"))).cloned().collect();
+        let nets: Vec<PackTensor> =
+            tensors.iter().filter(|t| t.name == "p3.net" || PREFIX.iter().any(|p| NET_ENTRIES.iter().any(|e| t.name == format!("{p}{e}")))).cloned().collect();
         write_run_files(
             dir,
             RunFiles {

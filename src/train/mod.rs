@@ -6,6 +6,7 @@ pub mod device;
 pub mod flat;
 pub mod hac;
 pub mod hrl;
+pub mod p3;
 pub mod stop;
 
 use std::collections::VecDeque;
@@ -28,8 +29,9 @@ use stop::{Budget, StopReason, StopRecord};
 /// Where `hrlnav train` starts.
 #[derive(Debug, Clone, Copy)]
 pub enum Start<'a> {
-    /// A new run of the run config file `config`, in the folder `out` (which must hold none).
-    Fresh { config: &'a Path, out: &'a Path },
+    /// A new run of the run config file `config`, in the folder `out` (which must hold none),
+    /// with `seed` instead of `train.seed` if given (`config.toml` records it).
+    Fresh { config: &'a Path, out: &'a Path, seed: Option<u64> },
     /// The run in this folder, from its last checkpoint.
     Resume(&'a Path),
 }
@@ -57,9 +59,12 @@ pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: Optio
                 AgentKind::Hrl => train_with_progress(HrlTrainer::resume(run, &device)?, dir, steps, &budget),
             }
         }
-        Start::Fresh { config, out } => {
+        Start::Fresh { config, out, seed } => {
             anyhow::ensure!(!out.join(CHECKPOINT_FILE).exists(), "{} already holds a run; continue it with --resume {}", out.display(), out.display());
             let mut cfg = RunConfig::load(config)?;
+            if let Some(seed) = seed {
+                cfg.run.train.seed = seed;
+            }
             let device = open(&mut cfg)?;
             match cfg.run.agent {
                 AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), &device)?, out, steps, &budget),
@@ -460,8 +465,8 @@ pub fn learning_curves(title: &str, rows: &[MetricsRow]) -> Vec<Chart> {
             title: format!("{title}: {name}"),
             x_label: "env steps".into(),
             series: vec![
-                Series { name: format!("{name} (raw)"), color: [170, 190, 235], points: x.iter().copied().zip(y).collect() },
-                Series { name: format!("{name} (Savitzky-Golay)"), color: [30, 90, 220], points: x.into_iter().zip(smooth).collect() },
+                Series { name: format!("{name} (raw)"), color: [170, 190, 235], points: x.iter().copied().zip(y).collect(), dashed: false },
+                Series { name: format!("{name} (Savitzky-Golay)"), color: [30, 90, 220], points: x.into_iter().zip(smooth).collect(), dashed: false },
             ],
         }
     };

@@ -49,6 +49,10 @@ pub struct TrainVaeRequest {
     pub epochs: Option<usize>,
     /// Overrides `train.learning_rate` from the next epoch on (also when resuming).
     pub learning_rate: Option<f64>,
+    /// Overrides `model.kl_weight` from the next epoch on (also when resuming).
+    pub kl_weight: Option<f32>,
+    /// Overrides `model.occupied_weight` from the next epoch on (also when resuming).
+    pub occupied_weight: Option<f32>,
 }
 
 /// `hrlnav train-vae`: trains epoch by epoch on `device`, saving the run folder after each;
@@ -67,6 +71,14 @@ pub fn train_vae(req: &TrainVaeRequest, device: &Device, mut on_epoch: impl FnMu
     if let Some(lr) = req.learning_rate {
         anyhow::ensure!(lr > 0.0 && lr.is_finite(), "--learning-rate must be > 0, got {lr}");
         trainer.cfg.train.learning_rate = lr;
+    }
+    if let Some(w) = req.kl_weight {
+        anyhow::ensure!(w > 0.0 && w.is_finite(), "--kl-weight must be > 0, got {w}");
+        trainer.cfg.model.kl_weight = w;
+    }
+    if let Some(w) = req.occupied_weight {
+        anyhow::ensure!(w > 0.0 && w.is_finite(), "--occupied-weight must be > 0, got {w}");
+        trainer.cfg.model.occupied_weight = w;
     }
     let total = req.epochs.unwrap_or(trainer.cfg.train.epochs);
     let per_epoch = trainer.split(&set).0.len() as u64;
@@ -130,14 +142,17 @@ impl VaeEvalReport {
     pub fn table(&self) -> String {
         let e = &self.eval;
         format!(
-            "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  ... one cell off  {}\n  target recall     {} ({} grids with a target)\
-                \n  target precision  {}\n  cell accuracy     {}\n  recon loss        {:.2}\n  KL                {:.2}",
+            "{} VAE (latent {}) on {} grids ({})\n  occupied IoU      {}\n  ... one cell off  {}\n  occupied recall   {}\n  ... precision     {}\
+                \n  target recall     {} ({} grids with a target)\n  target precision  {}\n  cell accuracy     {}\
+                \n  recon loss        {:.2}\n  KL                {:.2}",
             self.grid,
             self.latent,
             e.samples,
             self.data,
             show(e.occupied_iou),
             show(e.occupied_iou_1cell),
+            show(e.occupied_recall),
+            show(e.occupied_precision),
             show(e.target_recall),
             e.samples_with_target,
             show(e.target_precision),

@@ -156,6 +156,11 @@ impl VaeConfig {
     }
 }
 
+/// `module` with its parameters drawn by [`SeededInit`] from `rng`.
+pub(crate) fn seeded<M: Module>(module: M, rng: &mut Pcg64Mcg) -> M {
+    module.map(&mut SeededInit { rng })
+}
+
 /// Draws every weight from `U(−1/√fan_in, 1/√fan_in)` (PyTorch's default for convolutions
 /// and linear layers) and sets every bias to zero, from one RNG in module order. Burn draws
 /// initial parameters lazily, at first use, from a global RNG that parallel tests and other
@@ -196,6 +201,33 @@ pub struct Vae {
     base_channels: usize,
 }
 
+/// The encoder's convolutions over `grids: [N, 2, S, S]`, flattened: `[N, flat]`.
+fn conv_features(convs: &[Conv2d], grids: Tensor<4>) -> Tensor<2> {
+    convs.iter().fold(grids, |x, conv| relu(conv.forward(x))).flatten(1, 3)
+}
+
+/// A VAE's encoder alone, `grids → μ`, as a module of its own: Fig. 4's concurrent setup,
+/// where the top layer's critic loss keeps training it ([`GridEncoder::trainable`]).
+#[derive(Module, Debug)]
+pub struct EncoderNet {
+    convs: Vec<Conv2d>,
+    mu: Linear,
+    /// Cells per side of the grids it reads.
+    pub size: usize,
+}
+
+impl EncoderNet {
+    /// `grids: [N, 2, S, S]` → `μ: [N, z]`, as [`Vae::encode`].
+    pub fn forward(&self, grids: Tensor<4>) -> Tensor<2> {
+        self.mu.forward(conv_features(&self.convs, grids))
+    }
+
+    /// Floats of `μ`.
+    pub fn latent(&self) -> usize {
+        self.mu.weight.dims()[1]
+    }
+}
+
 /// What one forward pass gives.
 pub struct VaeOutput {
     /// `[N, z]`
@@ -220,8 +252,7 @@ pub struct VaeLoss {
 impl Vae {
     /// `grids: [N, 2, S, S]` → `(μ, log σ²)`, each `[N, z]`.
     pub fn encode_dist(&self, grids: Tensor<4>) -> (Tensor<2>, Tensor<2>) {
-        let h = self.encoder.iter().fold(grids, |x, conv| relu(conv.forward(x)));
-        let h: Tensor<2> = h.flatten(1, 3);
+        let h = conv_features(&self.encoder, grids);
         (self.mu.forward(h.clone()), self.log_var.forward(h))
     }
 
@@ -290,6 +321,7 @@ pub struct Quality {
     /// Occupied input cells with an occupied reconstructed cell within one cell (8-neighbourhood).
     occupied_found_1cell: u64,
     occupied_true: u64,
+    occupied_predicted: u64,
     /// Occupied reconstructed cells with no occupied input cell within one cell.
     occupied_stray_1cell: u64,
     target_true: u64,
@@ -328,6 +360,7 @@ impl Quality {
                     self.occupied_found_1cell += any_within_one_cell(&pred_occ, size, c) as u64;
                 }
                 if pred_occ[c] {
+                    self.occupied_predicted += 1;
                     self.occupied_stray_1cell += !any_within_one_cell(&truth_occ, size, c) as u64;
                 }
             }
@@ -353,6 +386,17 @@ impl Quality {
     /// thick still scores 1 (the strict [`Quality::occupied_iou`] does not).
     pub fn occupied_iou_1cell(&self) -> Option<f64> {
         Self::ratio(self.occupied_found_1cell, self.occupied_true + self.occupied_stray_1cell)
+    }
+
+    /// Occupied input cells the reconstruction draws in the same cell: below the precision,
+    /// the decoder draws walls too thin or misses them; above it, too thick.
+    pub fn occupied_recall(&self) -> Option<f64> {
+        Self::ratio(self.occupied_both, self.occupied_true)
+    }
+
+    /// Occupied reconstructed cells that are occupied in the input.
+    pub fn occupied_precision(&self) -> Option<f64> {
+        Self::ratio(self.occupied_both, self.occupied_predicted)
     }
 
     /// Target cells of the input that the reconstruction marks as target.
@@ -558,6 +602,16 @@ impl GridEncoder {
             GridKind::Far => &d.far,
             GridKind::Near => &d.near,
         })
+    }
+
+    /// A trainable copy of its encoder on `device` (an autodiff device): the same weights,
+    /// loaded as a resumed VAE's are, so that they require gradients there.
+    pub fn trainable(&self, device: &Device) -> Result<EncoderNet> {
+        let mut store = BurnpackStore::from_bytes(None);
+        self.vae.clone().save_into(&mut store).context("cannot pack the VAE")?;
+        let mut vae = self.config.init(device);
+        vae.load_from(&mut BurnpackStore::from_bytes(Some(store.get_bytes().context("cannot pack the VAE")?))).context("cannot copy the VAE")?;
+        Ok(EncoderNet { convs: vae.encoder, mu: vae.mu, size: self.config.size })
     }
 
     /// The latents of grids on this encoder's device, read back.

@@ -110,6 +110,12 @@ pub struct Evaluation {
     /// [`super::Quality::occupied_iou_1cell`]: a wall drawn one cell off counts as found.
     #[serde(default)]
     pub occupied_iou_1cell: Option<f64>,
+    /// [`super::Quality::occupied_recall`] and [`super::Quality::occupied_precision`]: which
+    /// way the strict IoU errs.
+    #[serde(default)]
+    pub occupied_recall: Option<f64>,
+    #[serde(default)]
+    pub occupied_precision: Option<f64>,
     pub target_recall: Option<f64>,
     pub target_precision: Option<f64>,
     pub cell_accuracy: Option<f64>,
@@ -140,6 +146,8 @@ pub fn evaluate(vae: &Vae, cfg: &VaeConfig, grids: &[f32], device: &Device) -> E
         kl: kl / n.max(1) as f64,
         occupied_iou: quality.occupied_iou(),
         occupied_iou_1cell: quality.occupied_iou_1cell(),
+        occupied_recall: quality.occupied_recall(),
+        occupied_precision: quality.occupied_precision(),
         target_recall: quality.target_recall(),
         target_precision: quality.target_precision(),
         cell_accuracy: quality.cell_accuracy(),
@@ -337,6 +345,7 @@ impl VaeTrainer {
             name: name.into(),
             color,
             points: self.history.iter().map(|h| (h.epoch as f64, f(h))).collect(),
+            dashed: false,
         };
         Chart {
             title: format!("{} VAE: loss per grid", self.cfg.grid.name()),

@@ -4,6 +4,7 @@
 pub mod accel;
 pub mod geodesic;
 pub mod geometry;
+pub mod lab;
 pub mod mazes;
 pub mod rooms;
 
@@ -77,6 +78,7 @@ impl World {
             let layout = match p.kind {
                 WorldKind::Rooms => rooms::generate(&p.config.rooms, rng),
                 WorldKind::Mazes => mazes::generate(&p.config.mazes, rng),
+                WorldKind::Lab => lab::generate(&p.config.lab),
             };
             if let Some(world) = Self::populate(p, layout, rng) {
                 return world;
@@ -151,7 +153,8 @@ impl World {
         Some(world)
     }
 
-    /// A uniform point of the free areas at least `clearance` from every wall.
+    /// A uniform point of the free areas at least `clearance` from every wall and outside
+    /// every wall box (an obstacle standing in a free area).
     pub fn sample_free(&self, clearance: f32, rng: &mut impl Rng) -> Option<Vec2> {
         let total: f32 = self.free.iter().map(Rect::area).sum();
         for _ in 0..POSITION_TRIES {
@@ -162,7 +165,7 @@ impl World {
             });
             let r = region.unwrap_or(self.free.last().unwrap());
             let p = Vec2::new(rng.random_range(r.min.x..=r.max.x), rng.random_range(r.min.y..=r.max.y));
-            if self.wall_distance_within(p, clearance) >= clearance {
+            if self.wall_distance_within(p, clearance) >= clearance && !self.walls.iter().any(|w| w.contains(p)) {
                 return Some(p);
             }
         }

@@ -104,6 +104,19 @@ pub fn scratch(suite: &str, name: &str) -> std::path::PathBuf {
     dir
 }
 
+/// A copy of the committed run folder `run` (config, encoders, policy) in the scratch folder
+/// for test `name` of `suite`.
+pub fn copy_run(run: &str, suite: &str, name: &str) -> std::path::PathBuf {
+    let dir = scratch(suite, name);
+    for file in ["config.toml", "encoder.bpk", "encoder-near.bpk", "policy.bpk"] {
+        let from = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(run).join(file);
+        if from.exists() {
+            std::fs::copy(&from, dir.join(file)).unwrap();
+        }
+    }
+    dir
+}
+
 /// Runs the `hrlnav` binary with `args`.
 pub fn hrlnav(args: &[&str]) -> std::process::Output {
     std::process::Command::new(env!("CARGO_BIN_EXE_hrlnav")).args(args).output().expect("binary runs")
@@ -183,4 +196,23 @@ pub fn kill_and_resume(dir: &std::path::Path, config: &str, total: u64, files: &
     assert!(!out.status.success() && err.contains(&format!("--steps {total} is before the run's checkpoint at {further} env steps")), "{err}");
     assert_eq!(hrlnav::train::RunConfig::load(&run.join("config.toml")).unwrap().run.train.steps, further);
     run
+}
+
+/// Trains the hierarchy of config `toml` in two halves of 1000 steps (`--resume` between, one
+/// metrics row per 1000 steps) and evaluates the run folder on 4 trials: the contract of a
+/// hierarchy setup's run folder (suite `suite`).
+pub fn hrl_trains_resumes_and_evaluates(suite: &str, toml: &str) {
+    let dir = scratch(suite, "hrl");
+    let cfg = dir.join("tiny.toml");
+    std::fs::write(&cfg, toml).unwrap();
+    let run = |name: &str, args: &[&str]| {
+        let out = hrlnav(args);
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    let split = dir.join("split");
+    run("first half", &["train", "--config", cfg.to_str().unwrap(), "--out", split.to_str().unwrap(), "--threads", "1", "--steps", "1000"]);
+    run("second half", &["train", "--resume", split.to_str().unwrap(), "--threads", "1", "--steps", "2000"]);
+    let rows = std::fs::read_to_string(split.join("metrics.csv")).unwrap().lines().count();
+    assert_eq!(rows, 3, "a header and a row per 1000 steps");
+    run("eval", &["eval", "--agent", "hrl", "--run", split.to_str().unwrap(), "--trials", "4", "--envs", "2", "--json"]);
 }

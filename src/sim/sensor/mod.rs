@@ -264,6 +264,15 @@ impl Observations {
         self.odometry.resize(n * 3, 0.0);
     }
 
+    /// The far grids `[R, 2, S, S]` of rows `rows`, on the host (read back from the device
+    /// where they live there).
+    pub fn far_rows(&self, rows: &[usize]) -> Vec<f32> {
+        match &self.device {
+            Some(d) if !rows.is_empty() => select_rows(&d.far, rows).into_data().try_into_vec::<f32>().expect("f32 grids"),
+            _ => rows.iter().flat_map(|&i| &self.far[i * self.far_floats..(i + 1) * self.far_floats]).copied().collect(),
+        }
+    }
+
     /// A copy of row `k` alone.
     pub fn row(&self, k: usize) -> Observations {
         let mut o = Observations { beams: self.beams, far_floats: self.far_floats, near_floats: self.near_floats, ..Default::default() };
