@@ -128,3 +128,21 @@ fn the_observation_is_latent_velocities_then_lidar_sectors() {
     // Mazes put a wall within 2 m of every robot: some sector sees it.
     assert!((0..3).all(|i| b[i * db + da..(i + 1) * db].iter().any(|&x| x < 1.0)));
 }
+
+#[test]
+fn regression_a_run_shorter_than_one_metrics_window_does_not_print_nan() {
+    // `hrlnav train --steps` under `train.log_every` once ended on "last window: success NaN".
+    let trained = |success_rate: f64| hrlnav::train::Trained {
+        dir: "runs/x".into(),
+        steps: 30208,
+        episodes: 118,
+        updates: 390,
+        wall_s: 8.0,
+        success_rate,
+        mean_return: if success_rate.is_nan() { f64::NAN } else { 1.5 },
+        stopped: hrlnav::train::stop::StopReason::Steps,
+    };
+    let early = trained(f64::NAN).to_string();
+    assert!(!early.contains("NaN") && early.contains("no metrics window completed yet"), "{early}");
+    assert!(trained(0.25).to_string().ends_with("last window: success 0.250, return 1.50"));
+}

@@ -93,16 +93,19 @@ pub struct Trained {
 
 impl std::fmt::Display for Trained {
     fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        let window = if self.success_rate.is_nan() {
+            "no metrics window completed yet (train.log_every)".to_string()
+        } else {
+            format!("last window: success {:.3}, return {:.2}", self.success_rate, self.mean_return)
+        };
         write!(
             f,
-            "{}: {} env steps, {} episodes, {} updates in {:.0} s; last window: success {:.3}, return {:.2}{}",
+            "{}: {} env steps, {} episodes, {} updates in {:.0} s; {window}{}",
             self.dir.display(),
             self.steps,
             self.episodes,
             self.updates,
             self.wall_s,
-            self.success_rate,
-            self.mean_return,
             match self.stopped {
                 StopReason::Steps => "",
                 StopReason::Minutes => "; stopped at the first checkpoint after --minutes (continue with --resume)",
