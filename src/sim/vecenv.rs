@@ -373,10 +373,10 @@ impl VecEnv {
     }
 
     fn step_controlled(&mut self, actions: &[Action], stops: &[bool], holds: &[bool]) -> Result<StepOutput<'_>> {
-        anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
-        anyhow::ensure!(holds.is_empty() || holds.len() == self.len(), "step got {} holds for {} envs", holds.len(), self.len());
         anyhow::ensure!(!self.worlds.is_empty(), "step called before reset");
+        anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
         anyhow::ensure!(stops.is_empty() || stops.len() == self.len(), "step got {} stops for {} envs", stops.len(), self.len());
+        anyhow::ensure!(holds.is_empty() || holds.len() == self.len(), "step got {} holds for {} envs", holds.len(), self.len());
         anyhow::ensure!(
             !stops.contains(&true) || self.arrival() == Arrival::Declared,
             "a stop ends an episode only where the robot declares its arrival (VecEnv::set_arrival)"
