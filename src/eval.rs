@@ -8,9 +8,9 @@ use anyhow::{Context, Result};
 use glam::Vec2;
 use serde::Serialize;
 
+use crate::agent::Marker;
 use crate::agent::Policy;
 use crate::agent::frontier::FrontierExplorer;
-use crate::agent::hrl::Marker;
 use crate::agent::random::RandomWalker;
 use crate::config::{BackendKind, Config, WorldKind};
 use crate::run::{AgentKind, RunFolder};

@@ -7,7 +7,7 @@ use anyhow::Result;
 
 use serde::Serialize;
 
-use crate::agent::features::{flat_layout, hrl_layouts};
+use crate::agent::features::flat_layout;
 use crate::agent::hrl::P3Settings;
 use crate::config::WorldKind;
 use crate::eval::{Agent, EvalRequest, SimChoice, StopRule, Summary, evaluate};
@@ -85,10 +85,10 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
     let mut parts = Vec::new();
     match run.agent {
         AgentKind::Hrl => {
-            let [_, l2, l3] = hrl_layouts(&run.hrl, 0, 0, 0);
+            let [_, l2, l3] = run.hrl.layouts(0, 0, 0);
             parts.extend(l2.describe("L2 sees"));
             parts.extend(l3.describe("L3 sees"));
-            for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3)] {
+            for (name, layer) in [("L1", &run.hrl.l1), ("L2", &run.hrl.l2), ("L3", &run.hrl.l3.learner)] {
                 if let Some(g) = layer.gamma {
                     parts.push(format!("{name} discounts by {g}"));
                 }
@@ -279,6 +279,16 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             has shown it this episode and recognises the target without error; its rows below show what exploring without the target's position costs \
             in these worlds.\n";
     }
+    s += &lab_section(cells);
+    s += &details_section(cells);
+    s += &bands_section(cells);
+    s
+}
+
+/// The lab room's rows (§4.3), where the report evaluated the rooms hierarchies there.
+fn lab_section(cells: &[Cell]) -> String {
+    let label = |key: &str| column(key).map_or(key.to_string(), |c| c.label.to_string());
+    let mut s = String::new();
     let lab: Vec<&Cell> = cells.iter().filter(|c| c.world == "lab" && c.summary.is_some()).collect();
     if !lab.is_empty() {
         let (ps, pspl) = PAPER_LAB;
@@ -303,6 +313,13 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             );
         }
     }
+    s
+}
+
+/// Every cell's figures, run folder and additions.
+fn details_section(cells: &[Cell]) -> String {
+    let label = |key: &str| column(key).map_or(key.to_string(), |c| c.label.to_string());
+    let mut s = String::new();
     s += "\n## Details\n\n`success, p3 would stop` counts the trials that `p3` would have ended in success had it ended them (silent until the target, \
         firing there); `success / SPL, p3 stops` are the same trials where it did (`eval --stop p3`: the episode ends when it fires, a firing away \
         from the target is a failure).\n\n| env | agent | run | beyond the paper | success | SPL | collision | timeout | mean path [m] | p3 precision | \
@@ -331,6 +348,13 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
             None => s += &format!("| {} | {} | {run} | | not trained | | | | | | | | |\n", c.world, label(&c.agent)),
         }
     }
+    s
+}
+
+/// Success per band of geodesic start–target distance.
+fn bands_section(cells: &[Cell]) -> String {
+    let label = |key: &str| column(key).map_or(key.to_string(), |c| c.label.to_string());
+    let mut s = String::new();
     let bands = cells.iter().filter_map(|c| c.summary.as_ref()).map(|o| &o.by_distance).next();
     if let Some(bands) = bands {
         s += "\n## Success by geodesic start–target distance\n\

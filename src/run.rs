@@ -26,19 +26,19 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::{Bytes, Reader, Writer};
-use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::store::burn_pack::{Reader, Writer};
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::Policy;
 use crate::agent::flat::{ACT_DIM, FlatObserver, FlatPolicy};
 use crate::agent::frontier::FrontierMapper;
+use crate::agent::hrl::settings::accept_flat_l3_spelling;
 use crate::agent::hrl::{HrlAgent, HrlPolicy, HrlSettings, P3, P3Settings};
 use crate::agent::shield::SafetyFilter;
 use crate::config::{Config, parse_over_defaults};
 use crate::fsutil::read_burnpack;
-use crate::rl::checkpoint::{bytes_entry, entry, load_nets};
+use crate::rl::checkpoint::load_nets;
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
@@ -231,7 +231,8 @@ impl RunConfig {
     /// Parses `text` (named `origin` in errors) over both embedded defaults.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self> {
         let user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
-        let (run, sim): (toml::Table, toml::Table) = user.into_iter().partition(|(k, _)| RUN_KEYS.contains(&k.as_str()));
+        let (mut run, sim): (toml::Table, toml::Table) = user.into_iter().partition(|(k, _)| RUN_KEYS.contains(&k.as_str()));
+        accept_flat_l3_spelling(&mut run);
         let sim = Config::from_toml_str(&toml::to_string(&sim)?, origin)?;
         let run: RunSections = parse_over_defaults(TRAIN_TOML, &toml::to_string(&run)?, origin)?;
         let cfg = Self { sim, run };
@@ -286,7 +287,7 @@ impl RunConfig {
         let far = self.encoder(far, GridKind::Far, device)?;
         let near = self.encoder(near, GridKind::Near, device)?;
         let robot = RobotParams::from_config(&self.sim);
-        let frontier = self.run.hrl.l3_frontier.then(|| FrontierMapper::for_sim(&self.sim)).transpose()?;
+        let frontier = self.run.hrl.l3.observation.frontier.then(|| FrontierMapper::for_sim(&self.sim)).transpose()?;
         Ok(HrlAgent::new(self.run.hrl.clone(), &self.run.td3, far, near, robot, device, seed)
             .with_shield(self.run.filter(None).agent_shield(&self.sim)?)
             .with_frontier(frontier))
@@ -374,13 +375,13 @@ impl RunFolder {
         let near = self.encoder(GridKind::Near, device)?;
         let mut agent = self.cfg.hrl_agent(&far, &near, device, 0)?;
         let ctx = || format!("cannot load {}", file.path.display());
-        for (prefix, td3) in HRL_LAYER_PREFIX.into_iter().zip([&mut agent.l1, &mut agent.l2, &mut agent.l3]) {
+        for (prefix, td3) in HRL_LAYER_PREFIX.into_iter().zip(&mut agent.td3) {
             load_nets(&file.reader, prefix, td3).with_context(ctx)?;
         }
-        load_p3(&file.reader, &mut agent, false).with_context(ctx)?;
+        agent.p3.restore(&file.reader, false).with_context(ctx)?;
         if let Some((file, settings)) = self.trained_p3()? {
             agent.p3 = P3::new(settings, agent.far.latent(), device, 0);
-            load_p3(&file.reader, &mut agent, false).with_context(|| format!("cannot load {}", file.path.display()))?;
+            agent.p3.restore(&file.reader, false).with_context(|| format!("cannot load {}", file.path.display()))?;
         }
         Ok(HrlPolicy::new(agent))
     }
@@ -402,10 +403,7 @@ impl RunFolder {
 
 /// Writes `p3` as the run folder `dir`'s [`P3_FILE`], atomically; returns its path.
 pub fn save_p3(dir: &Path, p3: &P3) -> Result<PathBuf> {
-    let mut store = BurnpackStore::from_bytes(None);
-    p3.net.clone().save_into(&mut store).context("cannot pack p3")?;
-    let net = bytes_entry("p3.net", store.get_bytes().context("cannot pack p3")?);
-    let packed = Writer::new(vec![net])
+    let packed = Writer::new(p3.entries(false)?)
         .with_metadata("format", P3_FORMAT)
         .with_metadata("settings", &serde_json::to_string(p3.settings())?)
         .into_bytes()
@@ -413,14 +411,4 @@ pub fn save_p3(dir: &Path, p3: &P3) -> Result<PathBuf> {
     let path = dir.join(P3_FILE);
     crate::fsutil::write_atomic(&path, &packed)?;
     Ok(path)
-}
-
-/// Restores `p3`'s network (and with `optim` its Adam state).
-pub fn load_p3(reader: &Reader, agent: &mut HrlAgent, optim: bool) -> Result<()> {
-    let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, "p3.net")?)));
-    agent.p3.net.load_from(&mut store).context("entry `p3.net` does not fit the configured p3")?;
-    if optim {
-        agent.p3.optim = agent.p3.optim.clone().from_bytes(Bytes::from_bytes_vec(entry(reader, "p3.optim")?)).context("invalid entry `p3.optim`")?;
-    }
-    Ok(())
 }

@@ -1,13 +1,14 @@
 //! Every committed run config still loads: each `results/**/config.toml` of a trained agent
 //! (walked recursively) and each agent config in `configs/` parses, validates against its
-//! lidar, and the observation its features describe ([`hrl_layouts`], [`flat_layout`]) is as
-//! wide as the input of the networks stored beside it in `policy.bpk`. The config keeps one
-//! field per knob (`hrl.l3_trail`, …), so an old run's fields are the only spelling there is.
+//! lidar, and the observation its features describe (`HrlSettings::layouts`, [`flat_layout`]) is as
+//! wide as the input of the networks stored beside it in `policy.bpk`. Runs from before L3's
+//! settings were grouped spell them flat (`hrl.l3_trail`, `[hrl.l3] hidden`): that spelling
+//! still reads as the grouped one.
 
 use std::path::{Path, PathBuf};
 
 use burn::store::burn_pack::{Bytes, Reader};
-use hrlnav::agent::features::{flat_layout, hrl_layouts};
+use hrlnav::agent::features::flat_layout;
 use hrlnav::sim::sensor::LidarSpec;
 use hrlnav::train::{AgentKind, RunConfig};
 use hrlnav::vae::TrainedVae;
@@ -63,7 +64,7 @@ fn every_committed_run_config_loads_and_its_features_fit_its_policy() {
         let cfg = RunConfig::load(&path).unwrap_or_err(&path);
         // What a run saves of it reads back as the same agent.
         let again = RunConfig::from_toml_str(&cfg.to_toml().unwrap(), "saved").unwrap();
-        assert_eq!(hrl_layouts(&again.run.hrl, 1, 1, 8), hrl_layouts(&cfg.run.hrl, 1, 1, 8), "{}", path.display());
+        assert_eq!(again.run.hrl.layouts(1, 1, 8), cfg.run.hrl.layouts(1, 1, 8), "{}", path.display());
         assert_eq!((again.run.flat, again.run.agent), (cfg.run.flat.clone(), cfg.run.agent), "{}", path.display());
         // Fig. 4's runs keep their curves, not their weights (.gitignore): only their config is checked.
         if dir.starts_with(root().join("results/fig4")) {
@@ -72,7 +73,7 @@ fn every_committed_run_config_loads_and_its_features_fit_its_policy() {
         let policy = Reader::from_bytes(Bytes::from_bytes_vec(std::fs::read(dir.join("policy.bpk")).unwrap())).unwrap();
         match cfg.run.agent {
             AgentKind::Hrl => {
-                let layouts = hrl_layouts(&cfg.run.hrl, latent(dir, "encoder.bpk"), latent(dir, "encoder-near.bpk"), cfg.sim.grids.far.size as usize);
+                let layouts = cfg.run.hrl.layouts(latent(dir, "encoder.bpk"), latent(dir, "encoder-near.bpk"), cfg.sim.grids.far.size as usize);
                 for (layout, prefix) in layouts.iter().zip(["l1.", "l2.", "l3."]) {
                     layout.validate().unwrap();
                     layout.validate_sensor(beams(&cfg)).unwrap();
@@ -118,7 +119,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(cfg.run.agent, AgentKind::Hrl, "{file}");
-        let layouts = hrl_layouts(&cfg.run.hrl, 0, 0, 0);
+        let layouts = cfg.run.hrl.layouts(0, 0, 0);
         layouts.iter().try_for_each(|l| l.validate_sensor(beams(&cfg))).unwrap();
         assert_eq!(layouts.each_ref().map(|l| l.dim()), dims, "{file}");
     }
@@ -126,10 +127,10 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     // exploration, only the worlds, batches and updates differ.
     for (recipe, design) in [("rooms-hrl-fast.toml", "rooms-hrl.toml"), ("rooms-hrl-gpu.toml", "rooms-hrl.toml"), ("mazes-hrl-fast.toml", "mazes-hrl.toml")] {
         let [r, d] = [recipe, design].map(|f| RunConfig::load(&configs.join(f)).unwrap_or_err(&configs.join(f)));
-        let describe = |c: &RunConfig| hrl_layouts(&c.run.hrl, 0, 0, 0).map(|l| l.describe("L"));
+        let describe = |c: &RunConfig| c.run.hrl.layouts(0, 0, 0).map(|l| l.describe("L"));
         assert_eq!(describe(&r), describe(&d), "{recipe} vs {design}: features");
         assert_eq!(r.run.hrl.shield_margin, d.run.hrl.shield_margin, "{recipe} vs {design}: filter");
-        for (a, b) in [(&r.run.hrl.l1, &d.run.hrl.l1), (&r.run.hrl.l2, &d.run.hrl.l2), (&r.run.hrl.l3, &d.run.hrl.l3)] {
+        for (a, b) in [(&r.run.hrl.l1, &d.run.hrl.l1), (&r.run.hrl.l2, &d.run.hrl.l2), (&r.run.hrl.l3.learner, &d.run.hrl.l3.learner)] {
             assert_eq!(
                 (a.exploration_noise, a.random_action_probability, &a.hidden),
                 (b.exploration_noise, b.random_action_probability, &b.hidden),
@@ -174,4 +175,26 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
     let mut known: Vec<String> = hrl.iter().map(|h| h.0).chain(flat.iter().map(|f| f.0)).map(String::from).collect();
     known.sort();
     assert_eq!(agents, known);
+}
+
+/// L3's settings in the flat spelling of runs from before their grouping (`hrl.l3_*`, the
+/// learner's fields directly under `[hrl.l3]`) read as the grouped spelling, and a wrong field
+/// of either is named with its place.
+#[test]
+fn l3s_flat_spelling_reads_as_its_grouped_one() {
+    let flat = "agent = \"hrl\"\n[hrl]\nl3_trail = 4\nl3_frontier = true\nl3_target_sectors = 8\nl3_recurrent = 3\n[hrl.l3]\nhidden = [16]\ngamma = 0.98\n";
+    let grouped = "agent = \"hrl\"\n[hrl.l3]\nrecurrent = 3\n[hrl.l3.observation]\ntrail = 4\nfrontier = true\ntarget_sectors = 8\n\
+                   [hrl.l3.learner]\nhidden = [16]\ngamma = 0.98\n";
+    let (a, b) = (RunConfig::from_toml_str(flat, "flat").unwrap(), RunConfig::from_toml_str(grouped, "grouped").unwrap());
+    assert_eq!(a.run.hrl, b.run.hrl);
+    let top = &a.run.hrl.l3;
+    assert_eq!((top.observation.trail, top.observation.frontier, top.recurrent, top.learner.hidden.clone()), (4, true, 3, vec![16]));
+    // What a run writes is the grouped spelling, and reads back the same.
+    let saved = a.to_toml().unwrap();
+    assert!(saved.contains("[hrl.l3.observation]") && !saved.contains("l3_trail"), "{saved}");
+    assert_eq!(RunConfig::from_toml_str(&saved, "saved").unwrap().run.hrl, a.run.hrl);
+    for (text, field) in [("[hrl]\nl3_trial = 4\n", "hrl.l3.observation"), ("[hrl.l3]\nhiden = [16]\n", "hrl.l3.learner")] {
+        let err = RunConfig::from_toml_str(&format!("agent = \"hrl\"\n{text}"), "cfg.toml").unwrap_err().to_string();
+        assert!(err.contains("cfg.toml") && err.contains(field), "{err}");
+    }
 }

@@ -5,10 +5,10 @@
 mod common;
 
 use glam::Vec2;
-use hrlnav::agent::features::{EnvMemory, Feature, Frontier, ObsLayout, Row, Sectors, Trail, Visits, flat_layout, hrl_layouts, prog1, prog2};
+use hrlnav::agent::features::{EnvMemory, Feature, Frontier, ObsLayout, Row, Sectors, Trail, Visits, flat_layout, prog1, prog2};
 use hrlnav::agent::frontier::FrontierMapper;
-use hrlnav::agent::hrl::Motion;
 use hrlnav::sim::RobotState;
+use hrlnav::sim::motion::Motion;
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::sim::sensor::cpu::CpuSensor;
 use hrlnav::sim::sensor::{HitClass, SensorSpec};
@@ -91,7 +91,7 @@ fn target_sectors_see_only_the_poles_returns() {
     assert_eq!(layout(vec![f]).describe("L3 sees"), ["L3 sees the target's returns in 4 sectors"]);
     // L2's share L2's lidar sectors: their words continue those, and they need some.
     let s = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 4\nl2_target_sectors = true\n", "t").unwrap().run.hrl;
-    let [_, l2, _] = hrl_layouts(&s, 5, 0, 0);
+    let [_, l2, _] = s.layouts(5, 0, 0);
     assert_eq!(l2.describe("L2 sees"), ["L2 sees 4 lidar sectors and the target's returns per sector"]);
     let Feature::TargetSectors(t) = &l2.features[2] else { panic!("{l2:?}") };
     let err = error(&Feature::TargetSectors(Sectors { sectors: 0, ..t.clone() }));
@@ -118,7 +118,7 @@ fn the_trail_is_the_last_goal_origins_from_where_the_robot_stands() {
     memory.reset();
     let mut row = Row { memory: Some(&mut memory), episode_motion: at(2.0), ..Row::default() };
     assert_eq!(write(&l, &mut row), [-1.0, 0.0, -1.0, 0.0]);
-    assert!(error(&Feature::Trail(Trail { len: 17, scale: 1.0 })).contains("hrl.l3_trail"));
+    assert!(error(&Feature::Trail(Trail { len: 17, scale: 1.0 })).contains("hrl.l3.observation.trail"));
     assert_eq!(l.describe("L3 sees"), ["L3 sees where it issued its last 2 goals"]);
 }
 
@@ -140,9 +140,9 @@ fn the_map_of_visits_counts_goal_origins_around_the_robot() {
     assert_eq!(write(&l, &mut Row { memory: Some(&mut memory), episode_motion: at(2.0), ..Row::default() }), [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     memory.reset();
     assert_eq!(write(&l, &mut Row { memory: Some(&mut memory), ..Row::default() }), [0.0; 9]);
-    assert!(error(&Feature::Visits(Visits { side: 4, cell: 1.0 })).contains("hrl.l3_visits"));
-    assert!(error(&Feature::Visits(Visits { side: 17, cell: 1.0 })).contains("hrl.l3_visits"));
-    assert!(error(&Feature::Visits(Visits { side: 3, cell: 0.0 })).contains("hrl.l3_visit_cell"));
+    assert!(error(&Feature::Visits(Visits { side: 4, cell: 1.0 })).contains("hrl.l3.observation.visits"));
+    assert!(error(&Feature::Visits(Visits { side: 17, cell: 1.0 })).contains("hrl.l3.observation.visits"));
+    assert!(error(&Feature::Visits(Visits { side: 3, cell: 0.0 })).contains("hrl.l3.observation.visit_cell"));
     assert_eq!(l.describe("L3 sees"), ["L3 sees a 3 × 3 map of where it issued goals (1 m cells)"]);
 }
 
@@ -189,7 +189,7 @@ fn a_layers_observation_is_its_features_in_config_order() {
     let text = "agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 12\nl2_target_sectors = true\nl3_lidar_sectors = 6\nl3_target_sectors = 8\nl3_trail = 3\n\
                 l3_visits = 5\nl3_frontier = true\n";
     let s = RunConfig::from_toml_str(text, "t").unwrap().run.hrl;
-    let [l1, l2, l3] = hrl_layouts(&s, 32, 16, 64);
+    let [l1, l2, l3] = s.layouts(32, 16, 64);
     assert_eq!(l1.features, [Feature::Prog1]);
     assert_eq!((l2.dim(), l2.sensing_dim()), (16 + 2 * 12 + 2, 16 + 2 * 12));
     assert_eq!(l3.dim(), 32 + 6 + 8 + 2 * 3 + 25 + 3);
@@ -209,7 +209,7 @@ fn a_layers_observation_is_its_features_in_config_order() {
     assert_eq!(kinds, ["far", "lidar", "target", "trail", "visits", "frontier"]);
     // The paper's design: latents and progress alone.
     let paper = RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap().run.hrl;
-    assert_eq!(hrl_layouts(&paper, 32, 16, 64).map(|l| l.dim()), [3, 16 + 2, 32]);
+    assert_eq!(paper.layouts(32, 16, 64).map(|l| l.dim()), [3, 16 + 2, 32]);
     assert_eq!(flat_layout(32, 0, 2.0).dim(), 32 + 4);
     assert_eq!(flat_layout(32, 16, 2.0).describe("sees"), ["sees 16 lidar sectors"]);
 }

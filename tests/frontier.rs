@@ -1,6 +1,6 @@
 //! Contract of the frontier explorer (src/agent/frontier.rs): with nothing but its lidar
 //! and odometry it finds the hidden target in both world families, and the paths it plans
-//! keep it out of the walls; L3's frontier cue (`hrl.l3_frontier`) is the start of the same
+//! keep it out of the walls; L3's frontier cue (`hrl.l3.observation.frontier`) is the start of the same
 //! path, in the robot's current frame.
 
 mod common;
@@ -10,9 +10,10 @@ use std::f32::consts::FRAC_PI_2;
 use glam::Vec2;
 use hrlnav::agent::features::Frontier;
 use hrlnav::agent::frontier::{FrontierExplorer, FrontierMapper};
-use hrlnav::agent::hrl::{EnvLayers, Motion};
+use hrlnav::agent::hrl::EnvLayers;
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::eval::{Summary, run_trials};
+use hrlnav::sim::motion::Motion;
 use hrlnav::sim::sensor::cpu::CpuSensor;
 use hrlnav::sim::sensor::{HitClass, SensorSpec};
 use hrlnav::sim::{RobotState, VecEnv};

@@ -3,8 +3,9 @@
 //! the observations, action, reward and terminal flag computed here by hand.
 
 use glam::Vec2;
-use hrlnav::agent::hrl::{Layer, Motion};
+use hrlnav::agent::hrl::Layer;
 use hrlnav::config::Config;
+use hrlnav::sim::motion::Motion;
 use hrlnav::sim::robot::RobotParams;
 use hrlnav::train::hac::{GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, reward, span_transitions};
 

@@ -6,13 +6,15 @@
 mod common;
 
 use glam::Vec2;
-use hrlnav::agent::features::EnvMemory;
-use hrlnav::agent::hrl::{DetectorCounts, EnvLayers, HrlAgent, HrlPolicy, Known, Motion, P3, Subgoal, f1, f2, gather, r_act, r_prog, reached};
+use hrlnav::agent::hrl::{Advance, DetectorCounts, EnvLayers, Hierarchy, HrlAgent, HrlPolicy, Layer, P3, Subgoal, f1, f2, reached};
 use hrlnav::agent::{lidar_sectors, target_sectors};
 use hrlnav::config::{Config, WorldKind};
+use hrlnav::sim::motion::Motion;
 use hrlnav::sim::robot::RobotParams;
+use hrlnav::sim::sensor::gather;
 use hrlnav::sim::{Action, VecEnv};
 use hrlnav::train::RunConfig;
+use hrlnav::train::hac::{r_act, r_prog};
 use hrlnav::vae::{GridEncoder, GridKind};
 use rand::{Rng, SeedableRng};
 
@@ -75,7 +77,7 @@ fn untrained_agent(cfg: &RunConfig) -> HrlAgent {
     let far = GridEncoder::shipped(GridKind::Far, &device).unwrap();
     let near = GridEncoder::shipped(GridKind::Near, &device).unwrap();
     let shield = hrlnav::agent::shield::Shield::for_sim(&cfg.sim, cfg.run.hrl.shield_margin).unwrap();
-    let frontier = cfg.run.hrl.l3_frontier.then(|| hrlnav::agent::frontier::FrontierMapper::for_sim(&cfg.sim).unwrap());
+    let frontier = cfg.run.hrl.l3.observation.frontier.then(|| hrlnav::agent::frontier::FrontierMapper::for_sim(&cfg.sim).unwrap());
     HrlAgent::new(cfg.run.hrl.clone(), &cfg.run.td3, far, near, RobotParams::from_config(&cfg.sim), &device, 7).with_shield(shield).with_frontier(frontier)
 }
 
@@ -89,20 +91,19 @@ fn a_shielded_hierarchy_stores_the_velocity_the_robot_was_given() {
     let b = obs.beams;
     obs.ranges[b..2 * b].fill(0.2 + 0.03);
     obs.hits[b..2 * b].fill(hrlnav::sim::sensor::HitClass::Wall as u32);
-    let mut layers = vec![EnvLayers::default(); 4];
     let mut actions = vec![Action::default(); 4];
-    let issued = agent.act(&mut layers, &mut EnvMemory::many(4), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    let issued = Hierarchy::new(4).act(&agent, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
     assert_eq!(actions[1].v, 0.0);
     // The same networks (same seed) without the filter drive env 1 forward.
     let mut free = cfg.clone();
     free.run.hrl.shield_margin = None;
     let mut unfiltered = vec![Action::default(); 4];
-    untrained_agent(&free).act(&mut vec![EnvLayers::default(); 4], &mut EnvMemory::many(4), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut unfiltered);
+    Hierarchy::new(4).act(&untrained_agent(&free), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut unfiltered);
     assert!(unfiltered[1].v > 0.0, "{unfiltered:?}");
     // L1's stored actions are, denormalised, exactly the commands the envs got.
     let robot = RobotParams::from_config(&cfg.sim);
     let mut driven = vec![0.0; 8];
-    hrlnav::agent::flat::action_bounds(&robot).to_env(&issued.l1_action, &mut driven);
+    hrlnav::agent::flat::action_bounds(&robot).to_env(&issued[Layer::L1].action, &mut driven);
     for (a, d) in actions.iter().zip(driven.chunks_exact(2)) {
         assert!((a.v - d[0]).abs() < 1e-5 && (a.omega - d[1]).abs() < 1e-5, "{a:?} vs {d:?}");
     }
@@ -169,10 +170,10 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     let agent = untrained_agent(&cfg);
     let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 5).unwrap();
     let obs = env.reset(3).unwrap().clone();
-    let mut layers = vec![EnvLayers::default(); 5];
+    let mut h = Hierarchy::new(5);
     // Env 0, 2 need a goal (and so a subgoal), env 3 a subgoal only, envs 1, 4 nothing.
     for i in [1, 3, 4] {
-        layers[i] = EnvLayers {
+        h.layers[i] = EnvLayers {
             goal: Vec2::new(0.5, 0.5),
             need_goal: false,
             need_sub: i == 3,
@@ -180,31 +181,33 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
             ..EnvLayers::default()
         };
     }
-    let before = layers.clone();
+    let before = h.layers.clone();
     let mut actions = vec![Action::default(); 5];
-    let issued = agent.act(&mut layers, &mut EnvMemory::many(5), &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
-    assert_eq!(issued.goal_rows, vec![0, 2]);
-    assert_eq!(issued.sub_rows, vec![0, 2, 3]);
+    let issued = h.act(&agent, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+    let layers = &h.layers;
+    let [l1, l2, l3] = &issued;
+    assert_eq!(l3.rows, vec![0, 2]);
+    assert_eq!(l2.rows, vec![0, 2, 3]);
     assert!(layers.iter().all(|e| !e.need_goal && !e.need_sub));
     // L3 saw exactly those rows' far latents, encoded alone, then their lidar sectors, then
     // their target sectors.
     let (zf, d3) = (agent.far.latent(), agent.far.latent() + 6 + 8);
-    assert_eq!(issued.l3_obs.len(), 2 * d3);
+    assert_eq!(l3.obs.len(), 2 * d3);
     let far = agent.far.encode(&gather(&obs.far, obs.far_floats, &[0, 2]));
     for (k, i) in [0, 2].into_iter().enumerate() {
-        let row = &issued.l3_obs[k * d3..(k + 1) * d3];
+        let row = &l3.obs[k * d3..(k + 1) * d3];
         assert_eq!(&row[..zf], &far[k * zf..(k + 1) * zf]);
         let scan = i * obs.beams..(i + 1) * obs.beams;
         assert_eq!(row[zf..zf + 6], lidar_sectors(&obs.ranges[scan.clone()], 6, 2.0)[..]);
         assert_eq!(row[zf + 6..], target_sectors(&obs.ranges[scan.clone()], &obs.hits[scan], 8, 10.0)[..]);
     }
-    assert_eq!(issued.l3_action.len(), 2 * 2);
+    assert_eq!(l3.action.len(), 2 * 2);
     // L2 saw those rows' near latents, then their lidar sectors (walls, target), then prog2.
     let (zn, d2) = (agent.near.latent(), agent.near.latent() + 2 * 12 + 2);
-    assert_eq!(issued.l2_obs.len(), 3 * d2);
+    assert_eq!(l2.obs.len(), 3 * d2);
     let near = agent.near.encode(&gather(&obs.near, obs.near_floats, &[0, 2, 3]));
     for (k, i) in [0, 2, 3].into_iter().enumerate() {
-        let row = &issued.l2_obs[k * d2..(k + 1) * d2];
+        let row = &l2.obs[k * d2..(k + 1) * d2];
         assert_eq!(&row[..zn], &near[k * zn..(k + 1) * zn]);
         let scan = i * obs.beams..(i + 1) * obs.beams;
         assert_eq!(row[zn..zn + 12], lidar_sectors(&obs.ranges[scan.clone()], 12, 2.0)[..]);
@@ -219,7 +222,7 @@ fn batched_acting_runs_each_layer_over_only_the_envs_that_need_it() {
     assert!(layers[0].goal.length() <= 1.0 + 1e-6 && layers[3].subgoal.position.length() <= 0.3 + 1e-6);
     let robot = RobotParams::from_config(&cfg.sim);
     assert!(actions.iter().all(|a| (robot.v_min..=robot.v_max).contains(&a.v) && a.omega.abs() <= robot.omega_max));
-    assert_eq!(issued.l1_obs.len(), 5 * 3);
+    assert_eq!(l1.obs.len(), 5 * 3);
 }
 
 /// One rooms env, an untrained hierarchy with `hrl` added to its `[hrl]` section, and L3
@@ -228,8 +231,7 @@ struct GoalsInOneEnv {
     cfg: RunConfig,
     agent: HrlAgent,
     obs: hrlnav::sim::sensor::Observations,
-    layers: Vec<EnvLayers>,
-    memory: Vec<EnvMemory>,
+    hierarchy: Hierarchy,
     actions: Vec<Action>,
 }
 
@@ -238,17 +240,18 @@ impl GoalsInOneEnv {
         let cfg = RunConfig::from_toml_str(&format!("agent = \"hrl\"\n[world]\nkind = \"rooms\"\n[hrl]\n{hrl}"), "t").unwrap();
         let agent = untrained_agent(&cfg);
         let obs = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, 1).unwrap().reset(3).unwrap().clone();
-        Self { cfg, agent, obs, layers: vec![EnvLayers::default()], memory: EnvMemory::many(1), actions: vec![Action::default()] }
+        Self { cfg, agent, obs, hierarchy: Hierarchy::new(1), actions: vec![Action::default()] }
     }
 
     /// L3's observation `[1, obs_dim]` for the goal it issues after the robot followed
     /// `odometry` (none: the episode's first goal).
     fn l3_obs_after(&mut self, odometry: Option<[f32; 3]>) -> Vec<f32> {
         if let Some(odometry) = odometry {
-            self.layers[0].advance(odometry, false, &self.cfg.run.hrl);
-            self.layers[0].need_goal = true;
+            self.hierarchy.layers[0].advance(odometry, false, &self.cfg.run.hrl);
+            self.hierarchy.layers[0].need_goal = true;
         }
-        self.agent.act(&mut self.layers, &mut self.memory, &self.obs, &mut hrlnav::agent::hrl::Deterministic, &mut self.actions).l3_obs
+        let [_, _, l3] = self.hierarchy.act(&self.agent, &self.obs, &mut hrlnav::agent::hrl::Deterministic, &mut self.actions);
+        l3.obs
     }
 }
 
@@ -271,7 +274,7 @@ fn l3_sees_where_it_issued_its_last_goals_from_where_the_robot_now_stands() {
     let places: Vec<f32> = seen.chunks(2).map(|p| Vec2::new(p[0], p[1]).length() * 2.0).collect();
     assert!((places[0] - 1.0).abs() < 1e-5 && (places[1] - 2f32.sqrt()).abs() < 1e-5 && (places[2] - 2f32.sqrt()).abs() < 1e-5, "{places:?}");
     // A new episode forgets the trail, though the env's memory still holds the old one.
-    env.layers[0] = EnvLayers::default();
+    env.hierarchy.begin_episode(0);
     assert_eq!(env.l3_obs_after(None)[zf..d3], [0.0; 6]);
 }
 
@@ -294,7 +297,7 @@ fn l3_maps_where_it_issued_goals_this_episode_around_where_the_robot_now_stands(
     // 3 m further ahead every origin lies 3 m behind, off the map.
     assert_eq!(visits_after(Some([3.0, 0.0, 0.0])), [0.0; 9]);
     // A new episode forgets them.
-    env.layers[0] = EnvLayers::default();
+    env.hierarchy.begin_episode(0);
     assert_eq!(env.l3_obs_after(None)[zf..], [0.0; 9]);
 }
 
@@ -302,8 +305,8 @@ fn l3_maps_where_it_issued_goals_this_episode_around_where_the_robot_now_stands(
 fn a_layers_own_gamma_replaces_td3_gamma_for_that_layer_only() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl.l3]\ngamma = 0.98\n", "t").unwrap();
     let agent = untrained_agent(&cfg);
-    assert_eq!(agent.l3.config().gamma, 0.98);
-    assert_eq!((agent.l1.config().gamma, agent.l2.config().gamma), (0.95, 0.95));
+    assert_eq!(agent.td3[Layer::L3].config().gamma, 0.98);
+    assert_eq!((agent.td3[Layer::L1].config().gamma, agent.td3[Layer::L2].config().gamma), (0.95, 0.95));
 }
 
 #[test]
@@ -386,12 +389,12 @@ fn hrl_configs_name_bad_fields() {
         ("[hrl.p3]\nthreshold = 2.0\n", "hrl.p3.threshold"),
         ("agent = \"hrl\"\n[hrl]\nshield_margin = -0.1\n", "hrl.shield_margin"),
         ("agent = \"hrl\"\n[hrl]\nl2_target_sectors = true\n", "hrl.l2_target_sectors"),
-        ("agent = \"hrl\"\n[hrl]\nl3_target_sectors = 4\nl3_target_range = 0.0\n", "hrl.l3_target_range"),
-        ("agent = \"hrl\"\n[hrl]\nl3_lidar_sectors = 4\nl3_lidar_range = 0.0\n", "hrl.l3_lidar_range"),
-        ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.gamma"),
-        ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3_trail"),
-        ("agent = \"hrl\"\n[hrl]\nl3_visits = 4\n", "hrl.l3_visits"),
-        ("agent = \"hrl\"\n[hrl]\nl3_visits = 3\nl3_visit_cell = 0.0\n", "hrl.l3_visit_cell"),
+        ("agent = \"hrl\"\n[hrl]\nl3_target_sectors = 4\nl3_target_range = 0.0\n", "hrl.l3.observation.target_range"),
+        ("agent = \"hrl\"\n[hrl]\nl3_lidar_sectors = 4\nl3_lidar_range = 0.0\n", "hrl.l3.observation.lidar_range"),
+        ("agent = \"hrl\"\n[hrl.l3]\ngamma = 1.5\n", "hrl.l3.learner.gamma"),
+        ("agent = \"hrl\"\n[hrl]\nl3_trail = 17\n", "hrl.l3.observation.trail"),
+        ("agent = \"hrl\"\n[hrl]\nl3_visits = 4\n", "hrl.l3.observation.visits"),
+        ("agent = \"hrl\"\n[hrl]\nl3_visits = 3\nl3_visit_cell = 0.0\n", "hrl.l3.observation.visit_cell"),
     ] {
         let err = format!("{:#}", RunConfig::from_toml_str(text, "bad.toml").unwrap_err());
         assert!(err.contains("bad.toml") && err.contains(field), "{text:?}: {err}");
@@ -443,7 +446,7 @@ fn a_hierarchy_with_the_frontier_cue_trains_and_is_evaluated() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(common::metric_column(&run, "l3_transitions").last().is_some_and(|&t| t > 0.0), "L3 learned from transitions with the cue");
-    assert!(std::fs::read_to_string(run.join("config.toml")).unwrap().contains("l3_frontier = true"));
+    assert!(std::fs::read_to_string(run.join("config.toml")).unwrap().contains("frontier = true"));
     let out = common::hrlnav(&["eval", "--agent", "hrl", "--run", run.to_str().unwrap(), "--trials", "4", "--envs", "2", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -495,9 +498,9 @@ fn updates_per_vec_step_do_not_depend_on_the_number_of_envs() {
     assert_eq!(updates(16), 15);
 }
 
-/// The trainer hands `act_known` the L2 sensing and L3 observations it computed for the
-/// (sub)goals that ended: acting on them issues exactly what computing them afresh issues, and
-/// leaves the frontier maps as they were.
+/// The trainer asks the hierarchy for the L2 sensing and L3 observations of the (sub)goals
+/// that ended (`observe_span_ends`): acting on them issues exactly what computing them afresh
+/// issues, and leaves the frontier maps as they were.
 #[test]
 fn rows_reused_from_the_last_step_act_as_rows_computed_afresh() {
     let text = "agent = \"hrl\"\n[world]\nkind = \"mazes\"\n[hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\nl3_trail = 4\nl3_frontier = true\n";
@@ -508,33 +511,36 @@ fn rows_reused_from_the_last_step_act_as_rows_computed_afresh() {
     let obs = env.reset(9).unwrap().clone();
     // Every env mid-episode (a goal issued before), needing a goal and a subgoal.
     let fresh_layers = vec![EnvLayers { goals_issued: 1, need_goal: true, need_sub: true, ..EnvLayers::default() }; n];
-    let mut memory = EnvMemory::many(n);
-    let (rows2, rows3): (Vec<usize>, Vec<usize>) = ((0..n).collect(), (0..n).collect());
-    // What the trainer computed for some rows in the step before: encoded among other rows.
-    let l2 = agent.l2_sensing(&obs, &rows2);
-    let l3 = agent.l3_obs(&obs, &fresh_layers, &mut memory, &rows3);
-    let (z2, z3) = (agent.l2_sensing_dim(), agent.observations[2].dim());
-    let mut known = Known::new(n);
-    for i in [1, 3, 4] {
-        known.l2[i] = Some(l2[i * z2..(i + 1) * z2].to_vec());
-        known.l3[i] = Some(l3[i * z3..(i + 1) * z3].to_vec());
-    }
-    let act = |known: &Known, memory: &mut Vec<EnvMemory>| {
-        let mut layers = fresh_layers.clone();
-        let mut actions = vec![Action::default(); n];
-        let issued = agent.act_known(&mut layers, memory, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions, known);
-        (issued.l3_obs, issued.l2_obs, issued.l3_action, actions.iter().map(|a| (a.v, a.omega)).collect::<Vec<_>>(), layers)
+    let fresh = || {
+        let mut h = Hierarchy::new(n);
+        h.layers = fresh_layers.clone();
+        h
     };
-    // The same memory as after the trainer's step, built again (the computation is deterministic).
-    let mut again = EnvMemory::many(n);
-    agent.l3_obs(&obs, &fresh_layers, &mut again, &rows3);
-    let reused = act(&known, &mut memory);
-    let afresh = act(&Known::default(), &mut again);
-    assert_eq!(reused.0, afresh.0, "L3's observations");
-    assert_eq!(reused.1, afresh.1, "L2's observations");
-    assert_eq!((&reused.2, &reused.3), (&afresh.2, &afresh.3), "the goals and commands");
+    // What the trainer computed in the step before for the rows whose spans ended, encoded
+    // among themselves alone.
+    let ended_rows = [1, 3, 4];
+    let ends = |i: usize| ended_rows.contains(&i);
+    let adv: Vec<Advance> = (0..n)
+        .map(|i| Advance { prog1_before: Vec2::ZERO, prog1_after: Vec2::ZERO, prog2: Vec2::ZERO, d1: false, d2: false, sub_end: ends(i), goal_end: ends(i) })
+        .collect();
+    let mut reused = fresh();
+    reused.observe_span_ends(&agent, &obs, &adv, &[false; 6]);
+    // The same maps as after the trainer's step, built again (the computation is deterministic).
+    let mut afresh = fresh();
+    agent.l3_obs(&obs, &fresh_layers, &mut afresh.memory, &ended_rows);
+    let act = |h: &mut Hierarchy| {
+        let mut actions = vec![Action::default(); n];
+        let issued = h.act(&agent, &obs, &mut hrlnav::agent::hrl::Deterministic, &mut actions);
+        let [_, l2, l3] = issued;
+        (l3.obs, l2.obs, l3.action, actions.iter().map(|a| (a.v, a.omega)).collect::<Vec<_>>())
+    };
+    let (a, b) = (act(&mut reused), act(&mut afresh));
+    assert_eq!(a.0, b.0, "L3's observations");
+    assert_eq!(a.1, b.1, "L2's observations");
+    assert_eq!((&a.2, &a.3), (&b.2, &b.3), "the goals and commands");
     // Both memories now give the same observations: the maps and trails agree.
-    assert_eq!(agent.l3_obs(&obs, &reused.4, &mut memory, &rows3), agent.l3_obs(&obs, &afresh.4, &mut again, &rows3));
+    let rows: Vec<usize> = (0..n).collect();
+    assert_eq!(agent.l3_obs(&obs, &reused.layers, &mut reused.memory, &rows), agent.l3_obs(&obs, &afresh.layers, &mut afresh.memory, &rows));
 }
 
 /// `hrl.frozen_lower` (Fig. 4's top layer trained alone): L1 and L2 come from the named run
@@ -557,8 +563,8 @@ fn a_top_layer_trained_alone_leaves_the_frozen_runs_lower_layers_as_they_were() 
     let [u1, u2, u3] = t.updates();
     assert_eq!((u1, u2), (0, 0), "the lower layers learn nothing");
     assert!(u3 > 0, "L3 learns");
-    assert_eq!(t.agent.l1.parameters(), frozen.l1.parameters(), "L1 is the frozen run's");
-    assert_eq!(t.agent.l2.parameters(), frozen.l2.parameters(), "L2 is the frozen run's");
+    assert_eq!(t.agent.td3[Layer::L1].parameters(), frozen.td3[Layer::L1].parameters(), "L1 is the frozen run's");
+    assert_eq!(t.agent.td3[Layer::L2].parameters(), frozen.td3[Layer::L2].parameters(), "L2 is the frozen run's");
     let other = text.replace("[hrl]\n", "[hrl]\nl2_lidar_sectors = 16\n");
     let cfg = RunConfig::from_toml_str(&other, "t").unwrap();
     let err = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).err().expect("refused");

@@ -62,8 +62,7 @@ fn a_recurrent_hierarchy_trains_resumes_and_evaluates() {
 
 #[test]
 fn l3s_state_is_zero_at_an_episodes_start_and_rides_in_its_next_observation() {
-    use hrlnav::agent::features::EnvMemory;
-    use hrlnav::agent::hrl::{Deterministic, EnvLayers, HrlAgent};
+    use hrlnav::agent::hrl::{Deterministic, Hierarchy, HrlAgent, Layer};
     use hrlnav::config::WorldKind;
     use hrlnav::sim::{Action, VecEnv};
     use hrlnav::vae::{GridEncoder, GridKind};
@@ -74,12 +73,12 @@ fn l3s_state_is_zero_at_an_episodes_start_and_rides_in_its_next_observation() {
     let n = 2;
     let mut env = VecEnv::cpu(&cfg.sim, WorldKind::Rooms, n).unwrap();
     let obs = env.reset(1).unwrap().clone();
-    let (mut layers, mut memory) = (vec![EnvLayers::default(); n], EnvMemory::many(n));
-    let dim = agent.observations[2].dim();
-    let first = agent.act(&mut layers, &mut memory, &obs, &mut Deterministic, &mut vec![Action::default(); n]);
-    assert!(first.l3_obs.chunks(dim).all(|row| row[dim - 4..] == [0.0; 4]), "zeros at the start");
-    let after = next_state(&agent.l3, &first.l3_obs).unwrap();
-    assert_eq!(memory[0].l3_state, after[..4], "the state after L3's goal is the env's");
-    let again = agent.l3_obs(&obs, &layers, &mut memory, &[0, 1]);
+    let mut h = Hierarchy::new(n);
+    let dim = agent.observations[Layer::L3].dim();
+    let [_, _, first] = h.act(&agent, &obs, &mut Deterministic, &mut vec![Action::default(); n]);
+    assert!(first.obs.chunks(dim).all(|row| row[dim - 4..] == [0.0; 4]), "zeros at the start");
+    let after = next_state(&agent.td3[Layer::L3], &first.obs).unwrap();
+    assert_eq!(h.memory[0].l3_state, after[..4], "the state after L3's goal is the env's");
+    let again = agent.l3_obs(&obs, &h.layers, &mut h.memory, &[0, 1]);
     assert_eq!(again[dim - 4..dim], after[..4], "and its next observation carries it");
 }

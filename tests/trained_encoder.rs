@@ -5,10 +5,10 @@
 mod common;
 
 use burn::tensor::{Device, Tensor, TensorData};
-use hrlnav::agent::features::{CELLS_PER_FLOAT, pack_grid, unpack_grids};
 use hrlnav::rl::replay::ReplayBuffer;
 use hrlnav::rl::td3::{Td3, Td3Config};
 use hrlnav::sim::sensor::{OCCUPIED, UNKNOWN};
+use hrlnav::vae::packed::{CELLS_PER_FLOAT, pack_grid, unpack_grids};
 use hrlnav::vae::{GridEncoder, GridKind};
 use rand::{Rng, SeedableRng};
 

@@ -10,23 +10,24 @@
 //! [`EnvMemory`] per env that the caller owns; [`EnvMemory::reset`] starts an episode and
 //! [`EnvMemory::remember_goal`] follows L3 when it issues a goal.
 //!
-//! The config keeps one field per knob (`hrl.l3_trail = 8`, `flat.lidar_sectors = 16`, …);
-//! [`hrl_layouts`] and [`flat_layout`] are the one place where those fields become lists.
+//! The config keeps one field per knob (`hrl.l3.observation.trail = 8`, `flat.lidar_sectors = 16`, …);
+//! [`HrlSettings::layouts`](super::hrl::HrlSettings::layouts) and [`flat_layout`] are the one place where those fields become lists.
 
 use glam::Vec2;
 
 use super::frontier::{Destination, FrontierMap, FrontierMapper};
-use super::hrl::{HrlSettings, Motion, P3Settings, in_current_frame};
 use super::{lidar_sectors, target_sectors};
+use crate::sim::motion::{Motion, in_current_frame};
 use crate::sim::robot::RobotParams;
+use crate::vae::packed::{CELLS_PER_FLOAT, pack_grid};
 
-/// The longest trail of goal origins L3 may see (`hrl.l3_trail`).
+/// The longest trail of goal origins L3 may see (`hrl.l3.observation.trail`).
 pub const MAX_L3_TRAIL: usize = 16;
-/// Goal origins an env remembers per episode, for L3's trail (the newest `hrl.l3_trail`) and
-/// map of visits (`hrl.l3_visits`); the oldest are forgotten past this (an episode of 1000
+/// Goal origins an env remembers per episode, for L3's trail (the newest `hrl.l3.observation.trail`) and
+/// map of visits (`hrl.l3.observation.visits`); the oldest are forgotten past this (an episode of 1000
 /// steps issues about 150 goals).
 pub const MAX_GOAL_ORIGINS: usize = 256;
-/// The widest map of visits L3 may see, cells per side (`hrl.l3_visits`).
+/// The widest map of visits L3 may see, cells per side (`hrl.l3.observation.visits`).
 pub const MAX_L3_VISITS: usize = 15;
 
 /// One input of a layer's (or the flat agent's) observation.
@@ -37,7 +38,7 @@ pub enum Feature {
     FarLatent { z: usize },
     /// Fig. 4's concurrent setup: the far grid itself, `[2, side, side]` packed
     /// [`CELLS_PER_FLOAT`] cells per float ([`pack_grid`]), in the far latent's place, for
-    /// the encoder that L3's learner keeps training ([`unpack_grids`]).
+    /// the encoder that L3's learner keeps training ([`unpack_grids`](crate::vae::packed::unpack_grids)).
     FarGrid { side: usize },
     /// The near grid's frozen VAE latent, `z` floats (the paper's L2).
     NearLatent { z: usize },
@@ -168,13 +169,15 @@ impl Feature {
                 })?;
                 ensure(s.range > 0.0, || format!("field `{}` must be > 0", s.range_field))
             }
-            Feature::Trail(t) => ensure(t.len <= MAX_L3_TRAIL, || format!("field `hrl.l3_trail` must be at most {MAX_L3_TRAIL}")),
+            Feature::Trail(t) => ensure(t.len <= MAX_L3_TRAIL, || format!("field `hrl.l3.observation.trail` must be at most {MAX_L3_TRAIL}")),
             Feature::Visits(v) => {
-                ensure(v.side <= MAX_L3_VISITS && v.side % 2 == 1, || format!("field `hrl.l3_visits` must be 0 or odd and at most {MAX_L3_VISITS}"))?;
-                ensure(v.cell > 0.0, || "field `hrl.l3_visit_cell` must be > 0".into())
+                ensure(v.side <= MAX_L3_VISITS && v.side % 2 == 1, || {
+                    format!("field `hrl.l3.observation.visits` must be 0 or odd and at most {MAX_L3_VISITS}")
+                })?;
+                ensure(v.cell > 0.0, || "field `hrl.l3.observation.visit_cell` must be > 0".into())
             }
             Feature::FarGrid { side } => ensure((side * side).is_multiple_of(CELLS_PER_FLOAT), || {
-                format!("field `hrl.l3_train_encoder` needs a far grid of a multiple of {CELLS_PER_FLOAT} cells (`grids.far.size` = {side})")
+                format!("field `hrl.l3.train_encoder` needs a far grid of a multiple of {CELLS_PER_FLOAT} cells (`grids.far.size` = {side})")
             }),
             _ => Ok(()),
         }
@@ -345,7 +348,7 @@ impl ObsLayout {
                 Feature::Trail(t) => out.extend(t.observe(row.memory.as_deref().expect("L3's trail needs the env's memory"), row.episode_motion)),
                 Feature::Visits(v) => out.extend(v.observe(row.memory.as_deref().expect("L3's map of visits needs the env's memory"), row.episode_motion)),
                 Feature::Frontier(f) => {
-                    let mapper = row.mapper.expect("hrl.l3_frontier needs HrlAgent::with_frontier");
+                    let mapper = row.mapper.expect("hrl.l3.observation.frontier needs HrlAgent::with_frontier");
                     let memory = row.memory.as_deref_mut().expect("L3's frontier cue needs the env's memory");
                     let map = memory.map.get_or_insert_with(|| mapper.new_map());
                     out.extend(f.cue(mapper, map, row.episode_motion, row.ranges, row.hits));
@@ -404,64 +407,6 @@ impl Frontier {
     }
 }
 
-/// The hierarchy's observations `[L1, L2, L3]` from `[hrl]`'s fields, over far and near
-/// latents of `far_z` and `near_z` floats:
-///
-/// - L1: `prog1`;
-/// - L2: near latent, `l2_lidar_sectors` (then, with `l2_target_sectors`, the target's as many), `prog2`;
-/// - L3: far latent (the far grid itself `[2, far_side, far_side]` with `l3_train_encoder`),
-///   `l3_lidar_sectors`, `l3_target_sectors`, `l3_trail`, `l3_visits`, `l3_frontier`.
-///
-/// A knob left at 0 (false) adds nothing.
-pub fn hrl_layouts(s: &HrlSettings, far_z: usize, near_z: usize, far_side: usize) -> [ObsLayout; 3] {
-    let mut l2 = vec![Feature::NearLatent { z: near_z }];
-    if s.l2_lidar_sectors > 0 {
-        l2.push(Feature::LidarSectors(Sectors::new(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_lidar_sectors", "hrl.l2_lidar_range")));
-    }
-    if s.l2_target_sectors {
-        l2.push(Feature::TargetSectors(Sectors {
-            count_field: Some("hrl.l2_lidar_sectors"),
-            joins_previous: true,
-            ..Sectors::new(s.l2_lidar_sectors, s.l2_lidar_range, "hrl.l2_target_sectors", "hrl.l2_lidar_range")
-        }));
-    }
-    l2.push(Feature::Prog2);
-    let mut l3 = vec![if s.l3_train_encoder { Feature::FarGrid { side: far_side } } else { Feature::FarLatent { z: far_z } }];
-    if s.l3_lidar_sectors > 0 {
-        l3.push(Feature::LidarSectors(Sectors::new(s.l3_lidar_sectors, s.l3_lidar_range, "hrl.l3_lidar_sectors", "hrl.l3_lidar_range")));
-    }
-    if s.l3_target_sectors > 0 {
-        l3.push(Feature::TargetSectors(Sectors::new(s.l3_target_sectors, s.l3_target_range, "hrl.l3_target_sectors", "hrl.l3_target_range")));
-    }
-    if s.l3_trail > 0 {
-        l3.push(Feature::Trail(Trail { len: s.l3_trail, scale: s.goal_range }));
-    }
-    if s.l3_visits > 0 {
-        l3.push(Feature::Visits(Visits { side: s.l3_visits, cell: s.l3_visit_cell }));
-    }
-    if s.l3_frontier {
-        l3.push(Feature::Frontier(Frontier { scale: s.goal_range }));
-    }
-    if s.l3_recurrent > 0 {
-        l3.push(Feature::Recurrent { hidden: s.l3_recurrent });
-    }
-    [ObsLayout { features: vec![Feature::Prog1] }, ObsLayout { features: l2 }, ObsLayout { features: l3 }]
-}
-
-/// `p3`'s inputs from `[hrl.p3]`'s fields, over a far latent of `far_z` floats: the far
-/// latent (the paper's; with `far_latent`), then the target's returns in `target_sectors`
-/// sectors cut to `target_range` (none for 0).
-pub fn p3_layout(s: &P3Settings, far_z: usize) -> ObsLayout {
-    let mut features = Vec::new();
-    if s.far_latent {
-        features.push(Feature::FarLatent { z: far_z });
-    }
-    if s.target_sectors > 0 {
-        features.push(Feature::TargetSectors(Sectors::new(s.target_sectors, s.target_range, "hrl.p3.target_sectors", "hrl.p3.target_range")));
-    }
-    ObsLayout { features }
-}
-
 /// The flat agent's observation from `[flat]`'s fields, over a far latent of `z` floats:
 /// far latent, velocities, then `lidar_sectors` (none for 0).
 pub fn flat_layout(z: usize, lidar_sectors: usize, lidar_range: f32) -> ObsLayout {
@@ -470,36 +415,4 @@ pub fn flat_layout(z: usize, lidar_sectors: usize, lidar_range: f32) -> ObsLayou
         features.push(Feature::LidarSectors(Sectors::new(lidar_sectors, lidar_range, "flat.lidar_sectors", "flat.lidar_range")));
     }
     ObsLayout { features }
-}
-
-/// Grid cells one float of [`Feature::FarGrid`] holds: a cell has four states (free,
-/// unknown, occupied, the target's), two bits, and 16 bits are exact in an `f32`.
-pub const CELLS_PER_FLOAT: usize = 8;
-
-/// Appends grid `[2, side, side]` (occupancy 0 / 0.5 / 1, target 0 / 1) packed: cell `c`'s
-/// state (0 free, 1 unknown, 2 occupied, 3 the target's) is digit `c mod 8` in base 4 of float
-/// `c / 8`. Exact: grids hold no other values ([`crate::sim::sensor::cell_state`]).
-pub fn pack_grid(grid: &[f32], side: usize, out: &mut Vec<f32>) {
-    let cells = side * side;
-    assert_eq!(grid.len(), 2 * cells, "a grid is [2, {side}, {side}]");
-    let (occupancy, target) = grid.split_at(cells);
-    for k in (0..cells).step_by(CELLS_PER_FLOAT) {
-        let packed = (k..k + CELLS_PER_FLOAT).rev().fold(0u32, |v, c| {
-            let state = ((occupancy[c] * 2.0).round() as u32 + (target[c] > 0.5) as u32).min(3);
-            v * 4 + state
-        });
-        out.push(packed as f32);
-    }
-}
-
-/// Packed grids `[B, side² / 8]` ([`pack_grid`]) → grids `[B, 2, side, side]`, on their device.
-pub fn unpack_grids(packed: burn::Tensor<2>, side: usize) -> burn::Tensor<4> {
-    let b = packed.dims()[0];
-    // Digit k of v: floor(v / 4^k) − 4·floor(v / 4^(k+1)); exact, as the divisors are powers of 2.
-    let shifted = |k: i32| packed.clone().div_scalar(4f32.powi(k)).floor();
-    let digits: Vec<burn::Tensor<2>> = (0..CELLS_PER_FLOAT as i32).map(|k| shifted(k) - shifted(k + 1).mul_scalar(4.0)).collect();
-    let state = burn::Tensor::stack::<3>(digits, 2).reshape([b, side * side]);
-    let occupancy = state.clone().clamp_max(2.0).div_scalar(2.0);
-    let target = state.sub_scalar(2.0).clamp(0.0, 1.0);
-    burn::Tensor::stack::<3>(vec![occupancy, target], 1).reshape([b, 2, side, side])
 }

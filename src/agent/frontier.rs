@@ -16,8 +16,8 @@ use glam::Vec2;
 use rayon::prelude::*;
 
 use super::Policy;
-use super::hrl::Motion;
 use crate::config::Config;
+use crate::sim::motion::Motion;
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::{HitClass, LidarSpec, Observations};
 use crate::sim::{Action, StepOutput};

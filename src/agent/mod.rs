@@ -32,13 +32,21 @@ pub trait Policy {
         None
     }
     /// The goals and subgoals the policy issued in `env`'s episode that just ended.
-    fn markers(&self, _env: usize) -> Vec<hrl::Marker> {
+    fn markers(&self, _env: usize) -> Vec<Marker> {
         Vec::new()
     }
     /// Figures of its own over everything it has seen (named JSON fields of `eval`).
     fn figures(&self) -> Vec<(&'static str, f64)> {
         Vec::new()
     }
+}
+
+/// A goal or subgoal as drawn in pictures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Marker {
+    pub goal: bool,
+    /// In the frame of the episode's start pose, m.
+    pub position: glam::Vec2,
 }
 
 /// Range the lidar sectors are cut to unless a config says otherwise, m: the paper's 2 m line

@@ -20,8 +20,8 @@
 use anyhow::Result;
 use glam::Vec2;
 
+use super::Marker;
 use super::Policy;
-use super::hrl::Marker;
 use crate::config::Config;
 use crate::rl::ActionBounds;
 use crate::sim::robot::RobotParams;

@@ -54,7 +54,7 @@ pub struct EpisodePicture<'a> {
     /// Robot positions, world frame.
     pub trajectory: &'a [Vec2],
     /// Goals and subgoals, world frame.
-    pub markers: &'a [crate::agent::hrl::Marker],
+    pub markers: &'a [crate::agent::Marker],
     pub robot_radius: f32,
     pub reach_distance: f32,
     pub grids: Option<GridPanels<'a>>,

@@ -34,8 +34,8 @@ use burn::nn::{Gru, GruConfig};
 
 use super::mlp::MlpStack;
 use super::replay::ReplayBuffer;
-use crate::agent::features::unpack_grids;
 use crate::vae::EncoderNet;
+use crate::vae::packed::unpack_grids;
 
 /// TD3 hyperparameters. Defaults are Fujimoto et al.'s (the paper's reference code), with
 /// Adam's ε from PyTorch.
@@ -151,7 +151,7 @@ pub struct Td3 {
 }
 
 /// A grid encoder over the first `packed` floats of an observation row (a packed grid,
-/// [`crate::agent::features::pack_grid`]), on the autodiff device, with its own Adam.
+/// [`crate::vae::packed::pack_grid`]), on the autodiff device, with its own Adam.
 pub struct TrainedEncoder {
     pub(crate) net: EncoderNet,
     pub(crate) optim: ModuleOptimizer,

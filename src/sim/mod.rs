@@ -1,5 +1,6 @@
 //! The batched simulator: [`VecEnv`] steps N envs at once and returns `[N, …]` buffers.
 
+pub mod motion;
 pub mod robot;
 pub mod sensor;
 pub mod vecenv;

@@ -373,6 +373,27 @@ impl VecEnv {
     }
 
     fn step_controlled(&mut self, actions: &[Action], stops: &[bool], holds: &[bool]) -> Result<StepOutput<'_>> {
+        self.take_controls(actions, stops, holds)?;
+        let t0 = Instant::now();
+        self.integrate(actions);
+        let t1 = Instant::now();
+        self.timing.kinematics += t1 - t0;
+
+        let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
+        self.timing.add_sensor(t);
+
+        let t2 = Instant::now();
+        self.keep_final_observations();
+        if !self.final_obs.env.is_empty() {
+            self.autoreset()?;
+        }
+        self.timing.reset += t2.elapsed();
+        Ok(self.last_output())
+    }
+
+    /// Checks a step's arguments (reset first, then each one's length in the order they are
+    /// passed) and keeps its stops and holds.
+    fn take_controls(&mut self, actions: &[Action], stops: &[bool], holds: &[bool]) -> Result<()> {
         anyhow::ensure!(!self.worlds.is_empty(), "step called before reset");
         anyhow::ensure!(actions.len() == self.len(), "step got {} actions for {} envs", actions.len(), self.len());
         anyhow::ensure!(stops.is_empty() || stops.len() == self.len(), "step got {} stops for {} envs", stops.len(), self.len());
@@ -385,7 +406,11 @@ impl VecEnv {
         self.stops[..stops.len()].copy_from_slice(stops);
         self.holds.fill(false);
         self.holds[..holds.len()].copy_from_slice(holds);
-        let t0 = Instant::now();
+        Ok(())
+    }
+
+    /// Every env's kinematics, rewards, episode ends and odometry over one control step.
+    fn integrate(&mut self, actions: &[Action]) {
         let (robot, rew, max_steps, noise, collisions_end) = (&self.robot, &self.reward_cfg, self.max_steps, &self.odom_noise, self.collisions_end_episodes);
         let declared = self.arrival() == Arrival::Declared;
         (
@@ -454,13 +479,11 @@ impl VecEnv {
                 vel.copy_from_slice(&[state.v, state.omega]);
                 odom.copy_from_slice(&o);
             });
-        let t1 = Instant::now();
-        self.timing.kinematics += t1 - t0;
+    }
 
-        let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
-        self.timing.add_sensor(t);
-
-        let t2 = Instant::now();
+    /// The envs whose episode ended, with their final observations and states (before the
+    /// autoreset replaces their rows).
+    fn keep_final_observations(&mut self) {
         for (d, i) in self.done.iter_mut().zip(&self.info) {
             *d = i.is_some();
         }
@@ -475,35 +498,37 @@ impl VecEnv {
         // Re-sensing the new episodes replaces `obs.device`; the tensors kept here are copies.
         self.final_obs.next_device = self.obs.device.clone();
         self.final_obs.obs.device = self.obs.device.as_ref().filter(|_| !self.final_obs.env.is_empty()).map(|d| d.select(&self.final_obs.env));
-        if !self.final_obs.env.is_empty() {
-            let (params, for_failures) = (&self.world_params, self.geodesic_for_failures);
-            (
-                self.worlds.par_iter_mut(),
-                self.rngs.par_iter_mut(),
-                self.states.par_iter_mut(),
-                self.episodes.par_iter_mut(),
-                self.info.par_iter_mut(),
-                self.obs.velocity.par_chunks_mut(2),
-                self.obs.odometry.par_chunks_mut(3),
-            )
-                .into_par_iter()
-                .filter(|(_, _, _, _, info, _, _)| info.is_some())
-                .for_each(|(world, rng, state, ep, info, vel, odom)| {
-                    let info = info.as_mut().expect("filtered");
-                    if info.success || for_failures {
-                        info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
-                    }
-                    *world = World::generate(params, rng);
-                    *state = RobotState::at(world.start);
-                    *ep = EpisodeState::default();
-                    vel.fill(0.0);
-                    odom.fill(0.0);
-                });
-            self.sensor.worlds_changed(&self.worlds, Rows::Only(&self.done))?;
-            self.sensor.sense(&self.worlds, &self.states, Rows::Only(&self.done), &mut self.obs)?;
-        }
-        self.timing.reset += t2.elapsed();
-        Ok(self.last_output())
+    }
+
+    /// New worlds and first observations for the envs whose episode ended, after the
+    /// geodesic of the ended episodes.
+    fn autoreset(&mut self) -> Result<()> {
+        let (params, for_failures) = (&self.world_params, self.geodesic_for_failures);
+        (
+            self.worlds.par_iter_mut(),
+            self.rngs.par_iter_mut(),
+            self.states.par_iter_mut(),
+            self.episodes.par_iter_mut(),
+            self.info.par_iter_mut(),
+            self.obs.velocity.par_chunks_mut(2),
+            self.obs.odometry.par_chunks_mut(3),
+        )
+            .into_par_iter()
+            .filter(|(_, _, _, _, info, _, _)| info.is_some())
+            .for_each(|(world, rng, state, ep, info, vel, odom)| {
+                let info = info.as_mut().expect("filtered");
+                if info.success || for_failures {
+                    info.shortest_path = geodesic::shortest_path(world, params.robot_radius, params.reach_distance);
+                }
+                *world = World::generate(params, rng);
+                *state = RobotState::at(world.start);
+                *ep = EpisodeState::default();
+                vel.fill(0.0);
+                odom.fill(0.0);
+            });
+        self.sensor.worlds_changed(&self.worlds, Rows::Only(&self.done))?;
+        self.sensor.sense(&self.worlds, &self.states, Rows::Only(&self.done), &mut self.obs)?;
+        Ok(())
     }
 
     /// Swaps the observation buffers with `spare` (shaped as [`VecEnv::obs`]): `spare` gets

@@ -19,7 +19,8 @@
 
 use glam::Vec2;
 
-use crate::agent::hrl::{L2_ACT, L3_ACT, Layer, Motion, f2, r_prog, reached};
+use crate::agent::hrl::{L2_ACT, L3_ACT, Layer, f2, reached};
+use crate::sim::motion::Motion;
 use crate::sim::robot::RobotParams;
 
 /// One transition as a replay buffer stores it.
@@ -40,6 +41,17 @@ pub fn reward(layer: Layer, r_env: f32, intrinsic: f32) -> f32 {
         Layer::L1 => intrinsic,
         Layer::L2 | Layer::L3 => r_env + intrinsic,
     }
+}
+
+/// `r_prog`: the distance change towards the (sub)goal over one step, normalised by the
+/// distance when it was issued, plus `bonus` when it is reached.
+pub fn r_prog(before: Vec2, after: Vec2, initial_distance: f32, reached: bool, bonus: f32) -> f32 {
+    (before.length() - after.length()) / initial_distance.max(1e-6) + if reached { bonus } else { 0.0 }
+}
+
+/// `r_act`: L3's small reward for acting at all, growing with the goal's length.
+pub fn r_act(goal: Vec2, scale: f32) -> f32 {
+    scale * goal.length()
 }
 
 /// A higher layer's action at the end of its span: what it saw and did, and how it ended.

@@ -11,6 +11,7 @@
 
 pub mod command;
 pub mod data;
+pub mod packed;
 pub mod train;
 
 use std::path::Path;
@@ -562,7 +563,7 @@ impl GridEncoder {
     /// A single grid goes through as a batch of two copies: flex's matmul takes another
     /// kernel for one row, whose latent differs in the last bits, and a row's latent must
     /// not depend on the rows encoded beside it (the hierarchy's trainer reuses latents
-    /// across batches, `HrlAgent::act_known`).
+    /// across batches, `Hierarchy::act`).
     pub fn encode_tensor(&self, grids: Tensor<4>) -> Tensor<2> {
         if grids.dims()[0] == 1 {
             return self.vae.encode(Tensor::cat(vec![grids.clone(), grids], 0)).narrow(0, 0, 1);
@@ -584,7 +585,7 @@ impl GridEncoder {
             GridKind::Far => (&obs.far, obs.far_floats),
             GridKind::Near => (&obs.near, obs.near_floats),
         };
-        self.encode(&crate::agent::hrl::gather(grids, width, rows))
+        self.encode(&crate::sim::sensor::gather(grids, width, rows))
     }
 
     /// The latents `[N, z]` of every row of `obs`.

@@ -234,6 +234,11 @@ impl DeviceGrids {
     }
 }
 
+/// Rows `rows` of `[N, width]` host `data`, in that order.
+pub fn gather(data: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
+    rows.iter().flat_map(|&i| &data[i * width..(i + 1) * width]).copied().collect()
+}
+
 /// Rows `rows` of `grids` `[N, …]`, in that order, gathered on its device.
 pub fn select_rows(grids: &burn::Tensor<4>, rows: &[usize]) -> burn::Tensor<4> {
     let index = burn::tensor::TensorData::new(rows.iter().map(|&i| i as i64).collect(), [rows.len()]);

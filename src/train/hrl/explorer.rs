@@ -1,0 +1,40 @@
+//! The hierarchy's exploration while training: uniform during a layer's warm-up, then
+//! Gaussian noise or a share of uniform actions; tests only once a layer learns.
+
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+
+use crate::agent::hrl::{Explore, HrlSettings, Layer};
+use crate::rl::noise::EnvNoise;
+
+/// The layers' exploration over one vec step.
+pub struct Explorer<'a> {
+    pub rng: &'a mut Pcg64Mcg,
+    pub settings: &'a HrlSettings,
+    /// Per layer: still acting uniformly at random.
+    pub warm_up: [bool; 3],
+    /// Layers that do not learn (`hrl.frozen_lower`) act as trained.
+    pub frozen: [bool; 3],
+    /// Each layer's noise std per env.
+    pub noise: &'a [EnvNoise; 3],
+}
+
+impl Explore for Explorer<'_> {
+    fn test(&mut self, layer: Layer) -> bool {
+        !self.frozen[layer] && !self.warm_up[layer] && self.rng.random::<f32>() < self.settings.test_probability
+    }
+
+    fn perturb(&mut self, layer: Layer, env: usize, action: &mut [f32]) {
+        if self.frozen[layer] {
+            return;
+        }
+        let l = self.settings.learners()[layer];
+        if self.warm_up[layer] || self.rng.random::<f32>() < l.random_action_probability {
+            action.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
+        } else {
+            let noise = Normal::new(0.0, self.noise[layer].std(env)).expect("validated noise std");
+            action.iter_mut().for_each(|x| *x = (*x + noise.sample(self.rng)).clamp(-1.0, 1.0));
+        }
+    }
+}
