@@ -394,10 +394,12 @@ pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed
     let mut actions = vec![Action::default(); n];
     let declared = env.arrival() == Arrival::Declared;
     anyhow::ensure!(!declared || policy.stops().is_some(), "agent {} has no stop signal to declare its arrival", policy.name());
+    // An env that has played its trials is held still, and the policy skips it.
+    let mut held = vec![false; n];
     while remaining > 0 || recorded.is_none() {
         policy.act(env.obs(), &mut actions);
         let arrived = if declared { policy.stops().expect("checked above").to_vec() } else { Vec::new() };
-        let out = env.step_with_stops(&actions, &arrived)?;
+        let out = env.step_with(&actions, &arrived, &held)?;
         policy.observe(&out);
         if world.is_some() {
             trajectory.push(out.next_state(0).position());
@@ -425,8 +427,10 @@ pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed
                     remaining -= 1;
                     on_episode();
                 }
+                held[i] = played[i] * n + i >= trials;
             }
         }
+        policy.hold(&held);
     }
     let episodes = episodes.into_iter().map(|e| e.expect("every trial ran")).collect();
     Ok(Trials { episodes, stops, first: recorded.expect("loop runs until env 0 finished") })

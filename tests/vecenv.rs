@@ -1,6 +1,7 @@
 //! VecEnv contract: `[N, …]` buffers, `r_env`, terminated vs truncated, and autoreset that
 //! keeps the final observation and info while the row already holds the new episode; the
-//! step's next observation is the final one where the episode ended, the row elsewhere.
+//! step's next observation is the final one where the episode ended, the row elsewhere; a held
+//! env stays as it was while the others step exactly as they would without it held.
 
 use hrlnav::config::{Config, WorldKind};
 use hrlnav::sim::{Action, VecEnv};
@@ -205,4 +206,34 @@ fn next_obs_is_the_final_observation_where_the_episode_ended_and_obs_elsewhere()
         }
     }
     assert!(with_ends > 0 && without > 0, "both kinds of step ({with_ends} with ends, {without} without)");
+}
+
+/// An env held still keeps its observation (it is not sensed again: its pose did not change),
+/// ends nothing and counts no step, while every other env steps bit for bit as it does with
+/// nothing held; an evaluation holds the envs that have played their trials.
+#[test]
+fn a_held_env_keeps_its_observation_and_the_others_step_as_without_it() {
+    let cfg = Config::default();
+    let n = 4;
+    let (mut free, mut holding) = (VecEnv::cpu(&cfg, WorldKind::Rooms, n).unwrap(), VecEnv::cpu(&cfg, WorldKind::Rooms, n).unwrap());
+    free.reset(21).unwrap();
+    holding.reset(21).unwrap();
+    let actions = vec![Action { v: 0.4, omega: 0.6 }; n];
+    let held = [false, true, false, false];
+    let b = holding.obs().beams;
+    let before = holding.obs().clone();
+    for step in 0..30 {
+        let a = free.step(&actions).unwrap();
+        let (ranges, far, infos) = (a.obs.ranges.clone(), a.obs.far.clone(), a.info.to_vec());
+        let h = holding.step_with(&actions, &[], &held).unwrap();
+        for i in [0, 2, 3] {
+            assert_eq!(h.obs.ranges[i * b..(i + 1) * b], ranges[i * b..(i + 1) * b], "step {step} env {i}");
+            assert_eq!(h.obs.far[i * h.obs.far_floats..(i + 1) * h.obs.far_floats], far[i * h.obs.far_floats..(i + 1) * h.obs.far_floats]);
+            assert_eq!(h.info[i], infos[i]);
+        }
+        let f = h.obs.far_floats;
+        assert_eq!(h.obs.ranges[b..2 * b], before.ranges[b..2 * b]);
+        assert_eq!(h.obs.far[f..2 * f], before.far[f..2 * f]);
+        assert!(h.info[1].is_none() && h.reward[1] == 0.0 && h.obs.odometry[3..6] == [0.0; 3]);
+    }
 }

@@ -90,11 +90,28 @@ pub struct FlatPolicy {
     shield: Option<Shield>,
     obs: Vec<f32>,
     normalized: Vec<f32>,
+    /// Envs the caller holds still ([`Policy::hold`]): their grids are not encoded.
+    held: Vec<bool>,
 }
 
 impl FlatPolicy {
     pub fn new(encoder: GridEncoder, agent: Td3, observer: FlatObserver, shield: Option<Shield>) -> Self {
-        Self { bounds: action_bounds(&observer.robot), encoder, agent, observer, shield, obs: Vec::new(), normalized: Vec::new() }
+        Self { bounds: action_bounds(&observer.robot), encoder, agent, observer, shield, obs: Vec::new(), normalized: Vec::new(), held: Vec::new() }
+    }
+
+    /// Every row's far latent `[N, z]`, zeros where the env is held (a latent does not depend on
+    /// the rows encoded beside it).
+    fn latents(&self, obs: &Observations) -> Vec<f32> {
+        if !self.held.contains(&true) {
+            return self.encoder.encode_all(obs);
+        }
+        let rows: Vec<usize> = (0..obs.n).filter(|&i| !self.held[i]).collect();
+        let (z, encoded) = (self.encoder.latent(), self.encoder.encode_rows(obs, &rows));
+        let mut all = vec![0.0; obs.n * z];
+        for (k, &i) in rows.iter().enumerate() {
+            all[i * z..(i + 1) * z].copy_from_slice(&encoded[k * z..(k + 1) * z]);
+        }
+        all
     }
 }
 
@@ -104,7 +121,7 @@ impl Policy for FlatPolicy {
     }
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
-        let latents = self.encoder.encode_all(obs);
+        let latents = self.latents(obs);
         self.observer.observe(&latents, obs, &mut self.obs);
         self.normalized.resize(obs.n * ACT_DIM, 0.0);
         self.agent.act(&self.obs, &mut self.normalized);
@@ -112,5 +129,10 @@ impl Policy for FlatPolicy {
         if let Some(shield) = &self.shield {
             shield.filter_all(obs, &self.bounds, actions, &mut self.normalized);
         }
+    }
+
+    fn hold(&mut self, held: &[bool]) {
+        self.held.clear();
+        self.held.extend_from_slice(held);
     }
 }

@@ -20,6 +20,10 @@ pub trait Policy {
     fn act(&mut self, obs: &Observations, actions: &mut [Action]);
     /// What the step after the last `act` returned.
     fn observe(&mut self, _out: &StepOutput) {}
+    /// The envs the caller holds still from now on (`held[i]`: env `i` takes no more steps and
+    /// its episodes count no more, as [`VecEnv::step_with`](crate::sim::VecEnv::step_with)
+    /// holds it): the policy may skip its work for them, and leave them out of its figures.
+    fn hold(&mut self, _held: &[bool]) {}
     /// For the episode of `env` that just ended: whether the policy's own stop signal would
     /// have ended it in success (the hierarchy's `p3`), or did where the robot declares its
     /// arrival ([`crate::sim::Arrival::Declared`]); `None` without one.

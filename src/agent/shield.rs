@@ -224,6 +224,9 @@ impl Policy for Shielded {
     fn observe(&mut self, out: &StepOutput) {
         self.inner.observe(out)
     }
+    fn hold(&mut self, held: &[bool]) {
+        self.inner.hold(held)
+    }
     fn stopped_on_success(&self, env: usize) -> Option<bool> {
         self.inner.stopped_on_success(env)
     }

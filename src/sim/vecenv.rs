@@ -206,8 +206,11 @@ pub struct VecEnv {
     collisions_end_episodes: bool,
     /// The stops of the current step ([`VecEnv::step_with_stops`]), one per env.
     stops: Vec<bool>,
-    /// The envs held still this step ([`VecEnv::step_holding`]), one per env.
+    /// The envs held still this step ([`VecEnv::step_holding`]), one per env, and the others:
+    /// a held env's scan and grids stay as they were (its pose did not change), so only the
+    /// others are sensed.
     holds: Vec<bool>,
+    moving: Vec<bool>,
     timing: StepTiming,
 }
 
@@ -247,6 +250,7 @@ impl VecEnv {
             collisions_end_episodes: true,
             stops: vec![false; n],
             holds: vec![false; n],
+            moving: vec![true; n],
             timing: StepTiming::default(),
         })
     }
@@ -361,7 +365,7 @@ impl VecEnv {
     /// within the reach distance of the target, else as a failure. `stops` is empty (no
     /// stop) or one per env.
     pub fn step_with_stops(&mut self, actions: &[Action], stops: &[bool]) -> Result<StepOutput<'_>> {
-        self.step_controlled(actions, stops, &[])
+        self.step_with(actions, stops, &[])
     }
 
     /// As [`VecEnv::step`], where every env whose `holds` entry is true ignores its action and
@@ -369,17 +373,20 @@ impl VecEnv {
     /// (Gymnasium's next-step autoreset, where the step after an episode's end hands out the
     /// new episode's first observation). `holds` is empty (none held) or one per env.
     pub fn step_holding(&mut self, actions: &[Action], holds: &[bool]) -> Result<StepOutput<'_>> {
-        self.step_controlled(actions, &[], holds)
+        self.step_with(actions, &[], holds)
     }
 
-    fn step_controlled(&mut self, actions: &[Action], stops: &[bool], holds: &[bool]) -> Result<StepOutput<'_>> {
+    /// [`VecEnv::step_with_stops`] and [`VecEnv::step_holding`] at once (an evaluation holds
+    /// the envs that have played their trials; a held env's stop does nothing).
+    pub fn step_with(&mut self, actions: &[Action], stops: &[bool], holds: &[bool]) -> Result<StepOutput<'_>> {
         self.take_controls(actions, stops, holds)?;
         let t0 = Instant::now();
         self.integrate(actions);
         let t1 = Instant::now();
         self.timing.kinematics += t1 - t0;
 
-        let t = self.sensor.sense(&self.worlds, &self.states, Rows::All, &mut self.obs)?;
+        let rows = if self.holds.contains(&true) { Rows::Only(&self.moving) } else { Rows::All };
+        let t = self.sensor.sense(&self.worlds, &self.states, rows, &mut self.obs)?;
         self.timing.add_sensor(t);
 
         let t2 = Instant::now();
@@ -406,6 +413,9 @@ impl VecEnv {
         self.stops[..stops.len()].copy_from_slice(stops);
         self.holds.fill(false);
         self.holds[..holds.len()].copy_from_slice(holds);
+        for (moving, held) in self.moving.iter_mut().zip(&self.holds) {
+            *moving = !held;
+        }
         Ok(())
     }
 

@@ -28,6 +28,8 @@ pub struct HrlPolicy {
     /// `p3` fired earlier in the episode.
     fired_early: Vec<bool>,
     stop_success: Vec<Option<bool>>,
+    /// Envs the caller holds still ([`Policy::hold`]): `p3` no longer watches them.
+    held: Vec<bool>,
     pub p3_counts: DetectorCounts,
 }
 
@@ -42,6 +44,7 @@ impl HrlPolicy {
             at_target: Vec::new(),
             fired_early: Vec::new(),
             stop_success: Vec::new(),
+            held: Vec::new(),
             p3_counts: DetectorCounts::default(),
         }
     }
@@ -55,14 +58,27 @@ impl HrlPolicy {
             self.at_target = vec![false; n];
             self.fired_early = vec![false; n];
             self.stop_success = vec![None; n];
+            self.held = vec![false; n];
         }
     }
 
-    /// `p3`'s decisions on every row of `obs`.
-    fn p3_fires(&self, obs: &Observations) -> Vec<bool> {
-        let rows: Vec<usize> = (0..obs.n).collect();
+    /// `p3`'s decisions on every row of `obs` whose env is not `held` (false there).
+    fn p3_fires(&self, obs: &Observations, held: &[bool]) -> Vec<bool> {
         let p3 = &self.agent.p3;
-        p3.fires(&p3.encode_inputs(&self.agent.far, obs, &rows))
+        let rows: Vec<usize> = (0..obs.n).filter(|&i| !held.get(i).copied().unwrap_or(false)).collect();
+        let inputs = p3.encode_inputs(&self.agent.far, obs, &rows);
+        // Every row goes through p3's net, as one batch of all of them, whatever is held: a
+        // row's probability must not depend on the rows beside it.
+        let d = p3.dim();
+        let mut all = vec![0.0; obs.n * d];
+        for (k, &i) in rows.iter().enumerate() {
+            all[i * d..(i + 1) * d].copy_from_slice(&inputs[k * d..(k + 1) * d]);
+        }
+        let mut fired = p3.fires(&all);
+        for (f, _) in fired.iter_mut().zip(held).filter(|(_, h)| **h) {
+            *f = false;
+        }
+        fired
     }
 }
 
@@ -78,8 +94,8 @@ impl Policy for HrlPolicy {
 
     fn act(&mut self, obs: &Observations, actions: &mut [Action]) {
         self.ensure_envs(obs.n);
-        self.fired = self.p3_fires(obs);
-        for i in 0..obs.n {
+        self.fired = self.p3_fires(obs, &self.held);
+        for i in (0..obs.n).filter(|&i| !self.held[i]) {
             self.p3_counts.add(self.fired[i], self.at_target[i]);
             self.fired_early[i] |= self.fired[i];
         }
@@ -99,7 +115,7 @@ impl Policy for HrlPolicy {
         let fin = out.final_obs;
         // The final observations no `act` will see; where p3 stopped the episode, it is the
         // one it fired on, already counted.
-        let fired_final = self.p3_fires(&fin.obs);
+        let fired_final = self.p3_fires(&fin.obs, &[]);
         for (k, &i) in fin.env.iter().enumerate() {
             let success = out.info[i].expect("a final observation belongs to an ended episode").success;
             let stopped = declared && self.fired[i];
@@ -119,6 +135,11 @@ impl Policy for HrlPolicy {
                 self.at_target[i] = out.at_target[i];
             }
         }
+    }
+
+    fn hold(&mut self, held: &[bool]) {
+        self.held.clear();
+        self.held.extend_from_slice(held);
     }
 
     fn stopped_on_success(&self, env: usize) -> Option<bool> {
