@@ -341,11 +341,15 @@ pub struct MetricsRow {
     pub encode_s: f64,
     #[serde(default)]
     pub learn_s: f64,
+    /// Seconds of this window spent building L3's observation features on the host beside the
+    /// encoders (the frontier map and its path, in mazes the costly part), not in `encode_s`.
+    #[serde(default)]
+    pub plan_s: f64,
 }
 
 impl MetricsRow {
     pub const HEADER: &str = "step,episodes,success_rate,mean_return,collision_rate,timeout_rate,critic_loss,actor_loss,env_steps_per_sec,\
-        updates_per_sec,max_geodesic,wall_s,sim_s,encode_s,learn_s";
+        updates_per_sec,max_geodesic,wall_s,sim_s,encode_s,learn_s,plan_s";
 }
 
 impl CsvRow for MetricsRow {
@@ -356,7 +360,7 @@ impl CsvRow for MetricsRow {
     fn csv(&self) -> String {
         let f = |x: f64, digits: usize| if x.is_finite() { format!("{x:.digits$}") } else { String::new() };
         format!(
-            "{},{},{},{},{},{},{},{},{:.1},{:.1},{},{:.1},{:.2},{:.2},{:.2}",
+            "{},{},{},{},{},{},{},{},{:.1},{:.1},{},{:.1},{:.2},{:.2},{:.2},{:.2}",
             self.step,
             self.episodes,
             f(self.success_rate, 4),
@@ -371,7 +375,8 @@ impl CsvRow for MetricsRow {
             self.wall_s,
             self.sim_s,
             self.encode_s,
-            self.learn_s
+            self.learn_s,
+            self.plan_s
         )
     }
 }
@@ -393,6 +398,7 @@ pub struct Window {
     pub sim_s: f64,
     pub encode_s: f64,
     pub learn_s: f64,
+    pub plan_s: f64,
 }
 
 impl Window {
@@ -432,6 +438,7 @@ impl Window {
             sim_s: self.sim_s,
             encode_s: self.encode_s,
             learn_s: self.learn_s,
+            plan_s: self.plan_s,
         }
     }
 }

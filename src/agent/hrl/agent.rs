@@ -1,6 +1,9 @@
 //! [`HrlAgent`]: the hierarchy's networks (a TD3 learner per layer, the two frozen grid
 //! encoders, `p3`) and the layers' observations of a batch of envs.
 
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
 use burn::tensor::Device;
 use rayon::prelude::*;
 
@@ -36,6 +39,9 @@ pub struct HrlAgent {
     /// ([`Self::with_frontier`]); each env's map is in its [`EnvMemory`].
     pub(super) frontier: Option<FrontierMapper>,
     pub(super) bounds: ActionBounds,
+    /// Nanoseconds spent writing L3's rows after the encoder (its features on the host: the
+    /// frontier map and path above all) since [`Self::take_l3_features_s`] last asked.
+    l3_features_ns: AtomicU64,
 }
 
 impl HrlAgent {
@@ -70,7 +76,13 @@ impl HrlAgent {
             robot,
             shield: None,
             frontier: None,
+            l3_features_ns: AtomicU64::new(0),
         }
+    }
+
+    /// Seconds spent writing L3's features on the host since the last call.
+    pub fn take_l3_features_s(&self) -> f64 {
+        self.l3_features_ns.swap(0, Ordering::Relaxed) as f64 * 1e-9
     }
 
     /// This agent with the mapper that L3's frontier cue needs (`l3.observation.frontier`).
@@ -123,6 +135,7 @@ impl HrlAgent {
         };
         let g = grids.len() / rows.len().max(1);
         let mapper = self.frontier.as_ref();
+        let t_features = Instant::now();
         // Each row's memory is its own, so the rows are built side by side (the frontier
         // path is the costly part); the floats are those of one row at a time.
         let mut slots: Vec<Option<&mut EnvMemory>> = memory.iter_mut().map(Some).collect();
@@ -151,6 +164,7 @@ impl HrlAgent {
                 out
             })
             .collect();
+        self.l3_features_ns.fetch_add(t_features.elapsed().as_nanos() as u64, Ordering::Relaxed);
         parts.concat()
     }
 }

@@ -261,6 +261,11 @@ impl HrlTrainer {
         *steps += n as u64;
         window.steps += n as u64;
 
+        // L3's host-side features were timed apart, inside the encoders' spans.
+        let plan_s = agent.take_l3_features_s();
+        window.plan_s += plan_s;
+        window.encode_s -= plan_s;
+
         // 7. Updates.
         let t_learn = Instant::now();
         // The layers learn side by side: their nets, replays and noise streams are their own,
