@@ -171,6 +171,52 @@ pub struct LidarConfig {
     pub range_max: f32,
 }
 
+/// The beams a [`LidarConfig`] describes, whichever of `beams` and `angle_increment` it gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeamLayout {
+    pub beams: u32,
+    /// Between neighbouring beams, rad.
+    pub angle_increment: f32,
+    /// Whether the scan closes the circle (its last beam is not at `angle_max`).
+    pub full_circle: bool,
+}
+
+impl LidarConfig {
+    /// Its beams. A span of 2π gets `beams` evenly spaced beams without a duplicate at the
+    /// end; a shorter span includes both ends (ROS). `angle_increment`, when given, overrides
+    /// `beams`. Errors name the field.
+    pub fn layout(&self) -> Result<BeamLayout> {
+        let span = self.angle_max - self.angle_min;
+        if !(span > 0.0 && span <= std::f32::consts::TAU + 1e-5) {
+            bail!("fields `lidar.angle_min`/`angle_max` must span (0, 2π] (got {span})");
+        }
+        if !(self.range_min >= 0.0 && self.range_min < self.range_max) {
+            bail!("fields `lidar.range_min`/`range_max` must satisfy 0 <= min < max");
+        }
+        let full_circle = span >= std::f32::consts::TAU - 1e-5;
+        let (beams, angle_increment) = match (self.angle_increment, self.beams) {
+            (Some(inc), _) => {
+                if inc.is_nan() || inc <= 0.0 {
+                    bail!("field `lidar.angle_increment` must be > 0 (got {inc})");
+                }
+                let n = if full_circle { (span / inc).round() as u32 } else { (span / inc + 1e-4).floor() as u32 + 1 };
+                (n, inc)
+            }
+            (None, Some(n)) => {
+                if n < 2 {
+                    bail!("field `lidar.beams` must be >= 2 (got {n})");
+                }
+                (n, if full_circle { span / n as f32 } else { span / (n - 1) as f32 })
+            }
+            (None, None) => bail!("field `lidar.beams` or `lidar.angle_increment` must be given"),
+        };
+        if beams == 0 || beams > 16384 {
+            bail!("field `lidar.beams` must be in 1..=16384 (got {beams})");
+        }
+        Ok(BeamLayout { beams, angle_increment, full_circle })
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GridsConfig {
@@ -350,7 +396,7 @@ impl Config {
         positive("robot.max_substep_length", rb.max_substep_length)?;
         non_negative("robot.odom_noise_xy", rb.odom_noise_xy)?;
         non_negative("robot.odom_noise_theta", rb.odom_noise_theta)?;
-        crate::sim::sensor::LidarSpec::from_config(&self.lidar)?;
+        self.lidar.layout()?;
         for (name, g) in [("grids.far", &self.grids.far), ("grids.near", &self.grids.near)] {
             if g.size == 0 || g.size > 1024 {
                 bail!("field `{name}.size` must be in 1..=1024 (got {})", g.size);

@@ -20,7 +20,7 @@ use std::time::Duration;
 use anyhow::{Result, bail};
 use glam::Vec2;
 
-use crate::config::{BackendKind, Config, GridConfig, LidarConfig};
+use crate::config::{BackendKind, BeamLayout, Config, GridConfig, LidarConfig};
 use crate::gpu::{AdapterChoice, AdapterReport, GpuContext};
 use crate::sim::robot::RobotState;
 use crate::world::World;
@@ -54,37 +54,9 @@ pub struct LidarSpec {
 }
 
 impl LidarSpec {
-    /// From `[lidar]`. A span of 2π gets `beams` evenly spaced beams without a duplicate at
-    /// the end; a shorter span includes both ends (ROS). `angle_increment`, when given,
-    /// overrides `beams`.
+    /// From `[lidar]`, its beams laid out as [`LidarConfig::layout`] says.
     pub fn from_config(c: &LidarConfig) -> Result<Self> {
-        let span = c.angle_max - c.angle_min;
-        if !(span > 0.0 && span <= std::f32::consts::TAU + 1e-5) {
-            bail!("fields `lidar.angle_min`/`angle_max` must span (0, 2π] (got {span})");
-        }
-        if !(c.range_min >= 0.0 && c.range_min < c.range_max) {
-            bail!("fields `lidar.range_min`/`range_max` must satisfy 0 <= min < max");
-        }
-        let full_circle = span >= std::f32::consts::TAU - 1e-5;
-        let (beams, angle_increment) = match (c.angle_increment, c.beams) {
-            (Some(inc), _) => {
-                if inc.is_nan() || inc <= 0.0 {
-                    bail!("field `lidar.angle_increment` must be > 0 (got {inc})");
-                }
-                let n = if full_circle { (span / inc).round() as u32 } else { (span / inc + 1e-4).floor() as u32 + 1 };
-                (n, inc)
-            }
-            (None, Some(n)) => {
-                if n < 2 {
-                    bail!("field `lidar.beams` must be >= 2 (got {n})");
-                }
-                (n, if full_circle { span / n as f32 } else { span / (n - 1) as f32 })
-            }
-            (None, None) => bail!("field `lidar.beams` or `lidar.angle_increment` must be given"),
-        };
-        if beams == 0 || beams > 16384 {
-            bail!("field `lidar.beams` must be in 1..=16384 (got {beams})");
-        }
+        let BeamLayout { beams, angle_increment, full_circle } = c.layout()?;
         Ok(Self { angle_min: c.angle_min, angle_increment, beams, range_min: c.range_min, range_max: c.range_max, full_circle })
     }
 
