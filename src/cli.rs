@@ -7,8 +7,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::bench::BenchRequest;
 use crate::config::{BackendKind, WorldKind};
+use crate::eval::render::RenderRequest;
 use crate::eval::{Agent, EvalRequest, SimChoice, StopRule};
-use crate::render::RenderRequest;
 use crate::report::ReportRequest;
 use crate::rl::train::Td3Request;
 use crate::train::Start;
@@ -387,7 +387,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Ablations { results, out } => println!("{}\n{}: written", crate::ablations::write(&results, &out)?, out.display()),
         Command::Render { common, agent, run, seed, episodes, out, grids, shield_margin } => {
-            for drawn in crate::render::render(&RenderRequest { agent, sim: common.sim(), run, seed, episodes, out, grids, shield_margin })? {
+            for drawn in crate::eval::render::render(&RenderRequest { agent, sim: common.sim(), run, seed, episodes, out, grids, shield_margin })? {
                 println!("{drawn}");
             }
         }

@@ -1,5 +1,8 @@
 //! Evaluation: success rate, SPL (Anderson et al. 2018), collision and timeout rates and
-//! path length over a fixed number of trials, and the runner that collects them.
+//! path length over a fixed number of trials, and the runner that collects them; [`render`],
+//! the same runner's episodes drawn.
+
+pub mod render;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -13,6 +16,7 @@ use crate::agent::frontier::FrontierExplorer;
 use crate::agent::hrl::Marker;
 use crate::agent::random::RandomWalker;
 use crate::config::{BackendKind, Config, WorldKind};
+use crate::render::{EpisodePicture, GridPanels, save_episode};
 use crate::run::{AgentKind, RunFolder};
 use crate::sim::sensor::Observations;
 use crate::sim::sensor::gpu::GridReadback;
@@ -198,7 +202,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Summary> {
     let result = run_trials(&mut env, policy, trials, seed, || bar.inc(1))?;
     bar.finish_and_clear();
     if let Some(path) = &req.png {
-        crate::render::save_recorded(&env, &result.first, false, path)?;
+        result.first.save_png(&env, false, path)?;
     }
     if let Some(path) = &req.trials_csv {
         crate::fsutil::write_atomic(path, trials_csv(&result).as_bytes())?;
@@ -361,6 +365,23 @@ pub struct RecordedEpisode {
     pub final_obs: Observations,
     /// The policy's goals and subgoals, world frame.
     pub markers: Vec<Marker>,
+}
+
+impl RecordedEpisode {
+    /// Draws this episode (run in `env`), with its last grids beside the map if `grids`, into
+    /// the PNG `path`.
+    pub fn save_png(&self, env: &VecEnv, grids: bool, path: &Path) -> Result<()> {
+        let spec = env.spec();
+        let pic = EpisodePicture {
+            world: &self.world,
+            trajectory: &self.trajectory,
+            markers: &self.markers,
+            robot_radius: env.robot().radius,
+            reach_distance: env.robot().reach_distance,
+            grids: grids.then(|| GridPanels { far: (&self.final_obs.far[..], spec.far), near: (&self.final_obs.near[..], spec.near) }),
+        };
+        save_episode(&pic, path)
+    }
 }
 
 /// What [`run_trials`] returns.

@@ -1,22 +1,20 @@
 //! Headless PNG pictures: a world from above with walls, target, start and trajectory (with
 //! the hierarchy's goals as green markers and subgoals as small dots, as in the paper's
 //! Fig. 1 and 3), and optionally the robot-centric far and near grids of the last step beside
-//! it (`hrlnav render`, [`render`]); grids beside their VAE reconstructions
-//! ([`save_reconstructions`]); learning curves ([`chart`]).
+//! it ([`save_episode`], which `hrlnav render` draws with); grids beside their VAE
+//! reconstructions ([`save_reconstructions`]); learning curves ([`chart`]).
 
 pub mod chart;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result};
 use burn::tensor::{Device, Tensor, TensorData};
 use glam::Vec2;
 use image::{Rgb, RgbImage};
 
-use crate::eval::{Agent, Deployment, RecordedEpisode, SimChoice, run_trials};
 use crate::fsutil::write_atomic;
 use crate::sim::sensor::{GRID_CHANNELS, GridSpec, OCCUPIED, UNKNOWN};
-use crate::sim::{EpisodeInfo, VecEnv};
 use crate::vae::data::{GridSet, has_target};
 use crate::vae::{GridKind, TrainedVae};
 use crate::world::World;
@@ -226,85 +224,6 @@ pub(crate) fn line(img: &mut RgbImage, a: Vec2, b: Vec2, half_width: f32, color:
             }
         }
     }
-}
-
-/// Draws `rec` (an episode run in `env`), with its last grids beside the map if `grids`, into
-/// the PNG `path`.
-pub fn save_recorded(env: &VecEnv, rec: &RecordedEpisode, grids: bool, path: &Path) -> Result<()> {
-    let spec = env.spec();
-    let pic = EpisodePicture {
-        world: &rec.world,
-        trajectory: &rec.trajectory,
-        markers: &rec.markers,
-        robot_radius: env.robot().radius,
-        reach_distance: env.robot().reach_distance,
-        grids: grids.then(|| GridPanels { far: (&rec.final_obs.far[..], spec.far), near: (&rec.final_obs.near[..], spec.near) }),
-    };
-    save_episode(&pic, path)
-}
-
-/// What `hrlnav render` draws.
-#[derive(Debug, Clone)]
-pub struct RenderRequest {
-    pub agent: Agent,
-    /// The simulator; for a trained agent only `env` and `backend` apply.
-    pub sim: SimChoice,
-    /// Run folder of a trained agent (`hrlnav train --out`); its config applies.
-    pub run: Option<PathBuf>,
-    /// Seed of the first episode; episode `k` is seeded `seed + k`.
-    pub seed: u64,
-    /// Episodes to draw (at least one); more than one writes `<out stem>-<k>.png`.
-    pub episodes: u32,
-    pub out: PathBuf,
-    /// Draw the far and near grids of the last step beside the map.
-    pub grids: bool,
-    /// Deploy a trained agent behind the safety filter with this margin, m, when its run
-    /// trained without one ([`crate::agent::shield::SafetyFilter`]).
-    pub shield_margin: Option<f32>,
-}
-
-/// One episode `hrlnav render` drew: where, and how it ended.
-#[derive(Debug, Clone)]
-pub struct Drawn {
-    pub path: PathBuf,
-    pub info: EpisodeInfo,
-}
-
-impl std::fmt::Display for Drawn {
-    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-        let i = &self.info;
-        let outcome = if i.success {
-            "target reached"
-        } else if i.collision {
-            "collision"
-        } else {
-            "timeout"
-        };
-        write!(f, "{}: {outcome} after {} steps, path {:.2} m", self.path.display(), i.steps, i.path_length)
-    }
-}
-
-/// `hrlnav render`: runs and draws the episodes `req` asks for, one env at a time.
-pub fn render(req: &RenderRequest) -> Result<Vec<Drawn>> {
-    let mut d = Deployment::new(req.agent, &req.sim, req.run.as_deref(), req.shield_margin)?;
-    let mut env = d.env(1)?;
-    let mut drawn = Vec::new();
-    for k in 0..req.episodes.max(1) {
-        let seed = req.seed + k as u64;
-        let policy = d.policy(&env, seed);
-        let first = run_trials(&mut env, policy, 1, seed, || {})?.first;
-        let path = if req.episodes > 1 { numbered(&req.out, k) } else { req.out.clone() };
-        save_recorded(&env, &first, req.grids, &path)?;
-        drawn.push(Drawn { path, info: first.info });
-    }
-    Ok(drawn)
-}
-
-/// `dir/stem.ext` → `dir/stem-k.ext`.
-fn numbered(path: &Path, k: u32) -> PathBuf {
-    let stem = path.file_stem().map_or("episode".into(), |s| s.to_string_lossy().into_owned());
-    let ext = path.extension().map_or("png".into(), |e| e.to_string_lossy().into_owned());
-    path.with_file_name(format!("{stem}-{k}.{ext}"))
 }
 
 /// The first 16 samples of `set` (those with a target first) beside their reconstructions by
