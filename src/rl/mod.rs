@@ -1,12 +1,14 @@
 //! Reinforcement learning: TD3 over Burn ([`td3`]), its replay buffer ([`replay`]), the
-//! stacked MLPs it is built from ([`mlp`]), Pendulum as a task with a known answer
-//! ([`pendulum`]), the training loop ([`train`]) and its checkpoints ([`checkpoint`]).
+//! stacked MLPs it is built from ([`mlp`]), exploration noise ([`noise`]), the seeds of a run's
+//! random streams ([`seeds`]), Pendulum as a task with a known answer ([`pendulum`]), the
+//! training loop ([`train`]) and its checkpoints ([`checkpoint`]).
 
 pub mod checkpoint;
 pub mod mlp;
 pub mod noise;
 pub mod pendulum;
 pub mod replay;
+pub mod seeds;
 pub mod td3;
 pub mod train;
 

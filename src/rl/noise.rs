@@ -1,8 +1,10 @@
-//! [`EnvNoise`]: the exploration noise std of each of N envs. One std for all (Fujimoto et
-//! al.), or FastTD3's many-env scheme: each env draws its own std uniformly in `[low, high]`
-//! when its episode starts, so that one vectorised step explores at many scales at once.
+//! Exploration noise: [`EnvNoise`], the noise std of each of N envs (one std for all, as
+//! Fujimoto et al., or FastTD3's many-env scheme: each env draws its own std uniformly in
+//! `[low, high]` when its episode starts, so that one vectorised step explores at many scales
+//! at once), and [`explore`], what every trainer does to an action with it.
 
 use rand::Rng;
+use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 
 #[derive(Debug, Clone, PartialEq)]
@@ -43,5 +45,18 @@ impl EnvNoise {
 
     pub fn std(&self, env: usize) -> f32 {
         self.std[env]
+    }
+}
+
+/// Exploration of one action row in `[-1, 1]`: uniform during a warm-up or, where
+/// `uniform_probability` is given, with that chance (drawn first, outside a warm-up); else the
+/// action plus Gaussian noise of std `std`, clamped to `[-1, 1]`. One draw per dimension
+/// follows, in order.
+pub fn explore(rng: &mut Pcg64Mcg, action: &mut [f32], warm_up: bool, uniform_probability: Option<f32>, std: f32) {
+    if warm_up || uniform_probability.is_some_and(|p| rng.random::<f32>() < p) {
+        action.iter_mut().for_each(|x| *x = rng.random_range(-1.0..1.0));
+    } else {
+        let noise = Normal::new(0.0, std).expect("validated noise std");
+        action.iter_mut().for_each(|x| *x = (*x + noise.sample(rng)).clamp(-1.0, 1.0));
     }
 }

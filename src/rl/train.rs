@@ -5,27 +5,26 @@
 //! noise), the N transitions go into replay, and once more than `learning_starts` are
 //! collected, `N · updates_per_step` gradient updates follow (Stable-Baselines3's order).
 //!
-//! Seeds: env `i` is seeded `seed + i`; the networks, minibatches and target noise
-//! `seed + 2³²`; exploration `seed + 2·2³²`; evaluation envs `seed + 3·2³² + i`.
+//! Seeds ([`super::seeds`]): env `i` is seeded `seed + i`; the networks, minibatches and
+//! target noise `seed + 2³²`; exploration `seed + 2·2³²`; evaluation envs `seed + 3·2³² + i`.
 
 use std::path::Path;
 
 use anyhow::Result;
 use burn::tensor::Device;
-use rand::{Rng, SeedableRng};
-use rand_distr::{Distribution, Normal};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::ActionBounds;
+use super::noise::explore;
 use super::pendulum::{self, Pendulum};
 use super::replay::ReplayBuffer;
+use super::seeds::{self, EVALUATION, EXPLORATION, LEARNER};
 use super::td3::{Td3, Td3Config};
 
 /// The embedded defaults of `hrlnav td3 --task pendulum`.
 pub const PENDULUM_TOML: &str = include_str!("../../configs/td3-pendulum.toml");
-
-const SEED_STRIDE: u64 = 1 << 32;
 
 /// A TD3 task's config file: the learner and the loop around it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -80,12 +79,12 @@ impl Trainer {
     /// A fresh run on `device` (a plain device such as `Device::flex()`).
     pub fn new(cfg: TaskConfig, seed: u64, device: &Device) -> Result<Self> {
         cfg.validate()?;
-        let agent = Td3::new(cfg.td3.clone(), pendulum::OBS_DIM, pendulum::ACT_DIM, device, seed.wrapping_add(SEED_STRIDE));
+        let agent = Td3::new(cfg.td3.clone(), pendulum::OBS_DIM, pendulum::ACT_DIM, device, seeds::stream(seed, LEARNER));
         Ok(Self {
             env: Pendulum::new(cfg.train.envs, seed),
             replay: ReplayBuffer::new(cfg.td3.buffer_size, pendulum::OBS_DIM, pendulum::ACT_DIM),
             agent,
-            rng: Pcg64Mcg::seed_from_u64(seed.wrapping_add(2 * SEED_STRIDE)),
+            rng: Pcg64Mcg::seed_from_u64(seeds::stream(seed, EXPLORATION)),
             steps: 0,
             bounds: pendulum_bounds(),
             seed,
@@ -118,16 +117,16 @@ impl Trainer {
     pub fn train(&mut self, until: u64) {
         let cfg = &self.cfg.td3;
         let (n, a) = (self.env.len(), pendulum::ACT_DIM);
-        let noise = Normal::new(0.0, cfg.exploration_noise).expect("validated noise std");
         let mut actions = vec![0.0f32; n * a];
         let mut torques = vec![0.0f32; n * a];
         while self.steps < until {
             let obs = self.env.obs().to_vec();
-            if self.steps < cfg.learning_starts as u64 {
-                actions.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
-            } else {
+            let warm_up = self.steps < cfg.learning_starts as u64;
+            if !warm_up {
                 self.agent.act(&obs, &mut actions);
-                actions.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
+            }
+            for row in actions.chunks_exact_mut(a) {
+                explore(&mut self.rng, row, warm_up, None, cfg.exploration_noise);
             }
             self.bounds.to_env(&actions, &mut torques);
             let out = self.env.step(&torques);
@@ -143,7 +142,7 @@ impl Trainer {
 
     /// Mean return of `episodes` deterministic episodes on fresh envs (all in one batch).
     pub fn evaluate(&self, episodes: usize) -> EvalResult {
-        let mut env = Pendulum::new(episodes, self.seed.wrapping_add(3 * SEED_STRIDE));
+        let mut env = Pendulum::new(episodes, seeds::stream(self.seed, EVALUATION));
         let a = pendulum::ACT_DIM;
         let (mut actions, mut torques) = (vec![0.0f32; episodes * a], vec![0.0f32; episodes * a]);
         let mut returns: Vec<Option<f64>> = vec![None; episodes];

@@ -11,8 +11,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use rand::{Rng, SeedableRng};
-use rand_distr::{Distribution, Normal};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
@@ -22,8 +21,9 @@ use crate::agent::flat::{ACT_DIM, FlatObserver, action_bounds, to_actions};
 use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
 use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
-use crate::rl::noise::EnvNoise;
+use crate::rl::noise::{EnvNoise, explore};
 use crate::rl::replay::ReplayBuffer;
+use crate::rl::seeds::{self, EXPLORATION, LEARNER};
 use crate::rl::td3::Td3;
 use crate::run::{FLAT_POLICY_FORMAT, RunFolder, encoder_file};
 use crate::sim::{Action, VecEnv};
@@ -31,10 +31,6 @@ use crate::vae::{GridEncoder, GridKind};
 
 /// Value of the checkpoint's `format` metadata entry.
 pub const FORMAT: &str = "hrlnav-flat-checkpoint/1";
-const SEED_STRIDE: u64 = 1 << 32;
-/// A resumed run's envs start new episodes from seeds `seed + (k + 1)·2⁴⁰` (`k` = resumes
-/// before), far from the first start's `seed + i` and from evaluation seeds.
-const RESUME_STRIDE: u64 = 1 << 40;
 
 /// The non-tensor state of a checkpoint, JSON.
 #[derive(Serialize, Deserialize)]
@@ -95,7 +91,7 @@ impl FlatTrainer {
         let env = cfg.training_env(device)?;
         let observer = cfg.run.flat.observer(&cfg.sim)?;
         let obs_dim = observer.dim(encoder.latent());
-        let mut agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, &device.burn, t.seed.wrapping_add(SEED_STRIDE));
+        let mut agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, &device.burn, seeds::stream(t.seed, LEARNER));
         if device.gpu.is_some() {
             agent.keep_replay_on_device();
         }
@@ -105,7 +101,7 @@ impl FlatTrainer {
             bounds: action_bounds(env.robot()),
             observer,
             shield: cfg.run.filter(None).agent_shield(&cfg.sim)?,
-            rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
+            rng: Pcg64Mcg::seed_from_u64(seeds::stream(t.seed, EXPLORATION)),
             noise: EnvNoise::new(t.envs, cfg.run.td3.exploration_noise, cfg.run.flat.exploration_noise_range),
             steps: 0,
             episodes: 0,
@@ -128,9 +124,10 @@ impl FlatTrainer {
         Ok(trainer)
     }
 
-    /// New episodes in every env: from `seed + i` at the start, from fresh seeds on resume.
+    /// New episodes in every env: from `seed + i` at the start, from fresh seeds on resume
+    /// ([`seeds::resumed`]).
     fn reset_envs(&mut self) -> Result<()> {
-        let seed = self.cfg.run.train.seed.wrapping_add(self.resumes * RESUME_STRIDE);
+        let seed = seeds::resumed(self.cfg.run.train.seed, self.resumes);
         self.env.set_curriculum(self.curriculum.bound());
         let obs = self.env.reset(seed)?;
         let latents = self.encoder.encode_all(obs);
@@ -145,14 +142,12 @@ impl FlatTrainer {
         let n = self.env.len();
         let td3 = &self.cfg.run.td3;
         let mut normalized = vec![0.0f32; n * ACT_DIM];
-        if self.steps < td3.learning_starts as u64 {
-            normalized.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
-        } else {
+        let warm_up = self.steps < td3.learning_starts as u64;
+        if !warm_up {
             self.agent.act(&self.obs, &mut normalized);
-            for (i, a) in normalized.chunks_exact_mut(ACT_DIM).enumerate() {
-                let noise = Normal::new(0.0, self.noise.std(i)).expect("validated noise std");
-                a.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
-            }
+        }
+        for (i, a) in normalized.chunks_exact_mut(ACT_DIM).enumerate() {
+            explore(&mut self.rng, a, warm_up, None, self.noise.std(i));
         }
         let mut actions = vec![Action::default(); n];
         to_actions(&normalized, &self.bounds, &mut actions);
