@@ -38,7 +38,7 @@ use crate::agent::hrl::{HrlAgent, HrlPolicy, HrlSettings, P3, P3Settings};
 use crate::agent::shield::SafetyFilter;
 use crate::config::{Config, parse_over_defaults};
 use crate::fsutil::read_burnpack;
-use crate::rl::checkpoint::{bytes_entry, entry, load_nets};
+use crate::rl::checkpoint::{bytes_entry, entry};
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
@@ -363,7 +363,7 @@ impl RunFolder {
         let encoder = self.cfg.encoder(&self.encoder(GridKind::Far, device)?, GridKind::Far, device)?;
         let observer = self.cfg.run.flat.observer(&self.cfg.sim)?;
         let mut agent = Td3::new(self.cfg.run.td3.clone(), observer.dim(encoder.latent()), ACT_DIM, device, 0);
-        load_nets(&file.reader, "", &mut agent).with_context(|| format!("cannot load {}", file.path.display()))?;
+        agent.restore_nets(&file.reader, "").with_context(|| format!("cannot load {}", file.path.display()))?;
         Ok(FlatPolicy::new(encoder, agent, observer, self.cfg.run.filter(None).agent_shield(&self.cfg.sim)?))
     }
 
@@ -375,7 +375,7 @@ impl RunFolder {
         let mut agent = self.cfg.hrl_agent(&far, &near, device, 0)?;
         let ctx = || format!("cannot load {}", file.path.display());
         for (prefix, td3) in HRL_LAYER_PREFIX.into_iter().zip([&mut agent.l1, &mut agent.l2, &mut agent.l3]) {
-            load_nets(&file.reader, prefix, td3).with_context(ctx)?;
+            td3.restore_nets(&file.reader, prefix).with_context(ctx)?;
         }
         load_p3(&file.reader, &mut agent, false).with_context(ctx)?;
         if let Some((file, settings)) = self.trained_p3()? {

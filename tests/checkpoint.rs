@@ -7,7 +7,6 @@ mod common;
 use std::path::PathBuf;
 
 use burn::tensor::Device;
-use hrlnav::rl::checkpoint;
 use hrlnav::rl::train::{TaskConfig, Trainer};
 
 /// Small and quick, with a replay ring that wraps and several envs.
@@ -36,8 +35,8 @@ fn resuming_continues_exactly_like_an_uninterrupted_run() {
     let mut first = Trainer::new(small(), 3, &device).unwrap();
     first.train(400);
     let path = scratch("resume.bpk");
-    checkpoint::save(&first, &path).unwrap();
-    let mut resumed = checkpoint::load(&path, &device).unwrap();
+    first.save(&path).unwrap();
+    let mut resumed = Trainer::load(&path, &device).unwrap();
     assert_eq!(resumed.steps(), 400);
     assert_eq!(resumed.agent().updates(), first.agent().updates());
     assert!(resumed.agent().parameters() == first.agent().parameters(), "parameters restored bit for bit");
@@ -56,13 +55,13 @@ fn resuming_continues_exactly_like_an_uninterrupted_run() {
 fn a_missing_or_corrupt_checkpoint_is_an_error_naming_the_file() {
     let device = Device::flex();
     let missing = scratch("missing.bpk");
-    let err = format!("{:#}", checkpoint::load(&missing, &device).err().expect("missing file fails"));
+    let err = format!("{:#}", Trainer::load(&missing, &device).err().expect("missing file fails"));
     assert!(err.contains(&missing.display().to_string()), "{err}");
 
     let mut trainer = Trainer::new(small(), 0, &device).unwrap();
     trainer.train(150);
     let good = scratch("good.bpk");
-    checkpoint::save(&trainer, &good).unwrap();
+    trainer.save(&good).unwrap();
     let bytes = std::fs::read(&good).unwrap();
     assert!(!good.with_extension("bpk.tmp").exists(), "no temporary file left behind");
 
@@ -71,7 +70,7 @@ fn a_missing_or_corrupt_checkpoint_is_an_error_naming_the_file() {
     let garbage = scratch("garbage.bpk");
     std::fs::write(&garbage, b"not a checkpoint at all").unwrap();
     for bad in [truncated, garbage] {
-        let err = format!("{:#}", checkpoint::load(&bad, &device).err().expect("corrupt file fails"));
+        let err = format!("{:#}", Trainer::load(&bad, &device).err().expect("corrupt file fails"));
         assert!(err.contains(&bad.display().to_string()) && err.contains("checkpoint"), "{err}");
     }
 }

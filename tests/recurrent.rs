@@ -40,12 +40,12 @@ fn a_recurrent_learner_reads_its_state_from_the_rows_end_and_learns_its_gru() {
     td3.update(&replay);
     assert_ne!(next_state(&td3, &rows).unwrap(), states, "the critic's loss reaches the GRU");
     // The checkpoint's entries carry it: a learner of another seed loaded from them agrees.
-    let entries = hrlnav::rl::checkpoint::td3_entries("l3.", &td3).unwrap();
+    let entries = td3.entries("l3.").unwrap();
     assert!(entries.iter().any(|e| e.name == "l3.gru") && entries.iter().any(|e| e.name == "l3.gru_optim"));
     let packed = burn::store::burn_pack::Writer::new(entries).with_metadata("format", "t").into_bytes().unwrap();
     let reader = hrlnav::fsutil::read_burnpack(packed.to_vec(), "t").unwrap();
     let mut other = learner(5);
-    hrlnav::rl::checkpoint::load_td3(&reader, "l3.", &mut other, 1, rand::SeedableRng::seed_from_u64(0)).unwrap();
+    other.restore(&reader, "l3.", 1, rand::SeedableRng::seed_from_u64(0)).unwrap();
     assert_eq!(next_state(&other, &rows), next_state(&td3, &rows));
     assert!(next_state(&Td3::new(Td3Config::default(), 5, 2, &burn::tensor::Device::flex(), 1), &rows).is_none());
 }

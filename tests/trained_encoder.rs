@@ -81,20 +81,20 @@ fn a_trained_encoder_starts_from_the_frozen_latent_and_learns_from_the_critics_l
         replay.push(r, &[0.5, -0.5], &[k as f32], r, &[false]);
     }
     let encoder_entry = |td3: &Td3| {
-        let packed = burn::store::burn_pack::Writer::new(hrlnav::rl::checkpoint::td3_entries("l3.", td3).unwrap()).into_bytes().unwrap();
+        let packed = burn::store::burn_pack::Writer::new(td3.entries("l3.").unwrap()).into_bytes().unwrap();
         hrlnav::rl::checkpoint::entry(&burn::store::burn_pack::Reader::from_bytes(packed).unwrap(), "l3.encoder").unwrap()
     };
     let fresh = encoder_entry(&td3);
     td3.update(&replay);
     assert_ne!(encoder_entry(&td3), fresh, "the critic's loss reaches the encoder");
     // The checkpoint's entries carry it: a fresh learner loaded from them agrees.
-    let entries = hrlnav::rl::checkpoint::td3_entries("l3.", &td3).unwrap();
+    let entries = td3.entries("l3.").unwrap();
     assert!(entries.iter().any(|e| e.name == "l3.encoder_optim"));
     let packed = burn::store::burn_pack::Writer::new(entries).with_metadata("format", "t").into_bytes().unwrap();
     let reader = hrlnav::fsutil::read_burnpack(packed.to_vec(), "t").unwrap();
     let mut other = learner(&frozen, 1);
     assert_ne!(other.critic_values(&rows, &actions), td3.critic_values(&rows, &actions));
-    hrlnav::rl::checkpoint::load_td3(&reader, "l3.", &mut other, 1, rand::SeedableRng::seed_from_u64(0)).unwrap();
+    other.restore(&reader, "l3.", 1, rand::SeedableRng::seed_from_u64(0)).unwrap();
     assert_eq!(other.critic_values(&rows, &actions), td3.critic_values(&rows, &actions));
 }
 

@@ -6,8 +6,12 @@
 //! a truncated episode (time limit) is stored like any other step, so its target still
 //! includes `γ·Q(next_obs, ·)`.
 
+use anyhow::{Result, bail};
+use burn::store::burn_pack::Tensor as PackTensor;
 use rand::Rng;
 use rand_pcg::Pcg64Mcg;
+
+use super::checkpoint::{Reader, float_entry, floats};
 
 #[derive(Debug, Clone)]
 pub struct ReplayBuffer {
@@ -15,22 +19,22 @@ pub struct ReplayBuffer {
     act_dim: usize,
     capacity: usize,
     /// `[capacity, obs_dim]`
-    pub(crate) obs: Vec<f32>,
+    obs: Vec<f32>,
     /// `[capacity, act_dim]`, in the agent's normalised action space `[-1, 1]`.
-    pub(crate) action: Vec<f32>,
+    action: Vec<f32>,
     /// `[capacity]`
-    pub(crate) reward: Vec<f32>,
+    reward: Vec<f32>,
     /// `[capacity, obs_dim]`
-    pub(crate) next_obs: Vec<f32>,
+    next_obs: Vec<f32>,
     /// `[capacity]`: `0` where the episode terminated, `1` otherwise (the bootstrap mask).
-    pub(crate) not_terminated: Vec<f32>,
+    not_terminated: Vec<f32>,
     /// Next slot to write.
-    pub(crate) head: usize,
+    head: usize,
     /// Number of valid transitions, at most `capacity`.
-    pub(crate) len: usize,
+    len: usize,
     /// Transitions written so far (a checkpoint's load counts as a whole buffer), for copies
     /// elsewhere to tell which rows are new ([`super::td3::DeviceReplay`]).
-    pub(crate) written: u64,
+    written: u64,
 }
 
 /// Equal contents and ring position; how many transitions were written on the way does not
@@ -118,6 +122,43 @@ impl ReplayBuffer {
     pub fn sample_index(&self, rng: &mut Pcg64Mcg) -> usize {
         assert!(self.len > 0, "cannot sample from an empty replay buffer");
         rng.random_range(0..self.len)
+    }
+
+    /// Its valid rows as the entries `{prefix}replay.obs`, `….action`, `….reward`,
+    /// `….next_obs` and `….not_terminated` (a checkpoint keeps [`Self::head`] and
+    /// [`Self::len`] in its JSON state).
+    pub fn entries(&self, prefix: &str) -> Vec<PackTensor> {
+        let (o, a, n) = (self.obs_dim, self.act_dim, self.len);
+        let floats = |name: &str, v: &[f32], shape: Vec<usize>| float_entry(&format!("{prefix}replay.{name}"), v, shape);
+        vec![
+            floats("obs", &self.obs[..n * o], vec![n, o]),
+            floats("action", &self.action[..n * a], vec![n, a]),
+            floats("reward", &self.reward[..n], vec![n]),
+            floats("next_obs", &self.next_obs[..n * o], vec![n, o]),
+            floats("not_terminated", &self.not_terminated[..n], vec![n]),
+        ]
+    }
+
+    /// Restores what [`Self::entries`] saved: `len` rows, next write at `head`.
+    pub fn restore(&mut self, reader: &Reader, prefix: &str, len: usize, head: usize) -> Result<()> {
+        let (o, a, n) = (self.obs_dim, self.act_dim, len);
+        if n > self.capacity || head >= self.capacity {
+            bail!("replay buffer state does not fit its capacity {}", self.capacity);
+        }
+        for (name, dst, len) in [
+            ("obs", &mut self.obs, n * o),
+            ("action", &mut self.action, n * a),
+            ("reward", &mut self.reward, n),
+            ("next_obs", &mut self.next_obs, n * o),
+            ("not_terminated", &mut self.not_terminated, n),
+        ] {
+            dst[..len].copy_from_slice(&floats(reader, &format!("{prefix}replay.{name}"), len)?);
+        }
+        self.head = head;
+        self.len = n;
+        // Every row is new to a device copy.
+        self.written += n as u64;
+        Ok(())
     }
 
     /// Writes transition `i` as one row `[obs | action | reward | next_obs | not_terminated]`

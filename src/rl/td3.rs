@@ -15,26 +15,28 @@
 //!    parameters detached (no critic gradients computed), one Adam step, then Polyak
 //!    averaging of both target networks.
 //!
-//! With a [`Recurrent`] layer (Fig. 4's recurrent setup), an observation row ends in the GRU's
+//! With a [`Recurrent`] front (Fig. 4's recurrent setup), an observation row ends in the GRU's
 //! state before it (`[x | h]`, R2D2's stored state), actor and critic see `[x | GRU(x, h)]`,
 //! and the GRU learns from the critic's loss through that one step; the TD target uses its
 //! current weights (no target copy). With a [`TrainedEncoder`] (Fig. 4's concurrent setup),
 //! a row starts with a packed grid that a VAE's encoder, trained the same way, turns into the
 //! latent the networks see.
 
+use anyhow::Result;
 use burn::module::Module;
+use burn::nn::GruConfig;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::store::burn_pack::Tensor as PackTensor;
 use burn::tensor::{Device, Int, Tensor, TensorData, activation};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
-use burn::nn::{Gru, GruConfig};
-
+use super::checkpoint::{Reader, load_module, load_optim, module_entry, optim_entry};
+use super::front::{Front, Recurrent, TrainedEncoder};
 use super::mlp::MlpStack;
 use super::replay::ReplayBuffer;
-use crate::agent::features::unpack_grids;
 use crate::vae::EncoderNet;
 
 /// TD3 hyperparameters. Defaults are Fujimoto et al.'s (the paper's reference code), with
@@ -125,68 +127,27 @@ pub struct Td3Nets {
 }
 
 pub struct Td3 {
-    pub(crate) cfg: Td3Config,
+    cfg: Td3Config,
     obs_dim: usize,
     act_dim: usize,
     /// The plain device; gradients are taken on `device.autodiff()`.
     device: Device,
-    pub(crate) nets: Td3Nets,
-    pub(crate) actor_optim: ModuleOptimizer,
-    pub(crate) critic_optim: ModuleOptimizer,
+    nets: Td3Nets,
+    actor_optim: ModuleOptimizer,
+    critic_optim: ModuleOptimizer,
     /// Gradient (critic) updates done so far; the actor updates when this is a multiple of
     /// `policy_delay`.
-    pub(crate) updates: u64,
+    updates: u64,
     /// Draws minibatch indices and target smoothing noise.
-    pub(crate) rng: Pcg64Mcg,
+    rng: Pcg64Mcg,
     /// Host staging buffer of one minibatch, `[batch, row_width + act_dim]`, reused.
     staging: Vec<f32>,
     /// A copy of the replay's rows on the learner's device, when it is not the host
     /// ([`Td3::keep_replay_on_device`]).
     device_replay: Option<DeviceReplay>,
-    /// A GRU between the observation and both networks ([`Td3::with_recurrent`]).
-    pub(crate) recurrent: Option<Recurrent>,
-    /// An encoder between the observation's packed grid and both networks
-    /// ([`Td3::with_trained_encoder`]).
-    pub(crate) encoder: Option<TrainedEncoder>,
-}
-
-/// A grid encoder over the first `packed` floats of an observation row (a packed grid,
-/// [`crate::agent::features::pack_grid`]), on the autodiff device, with its own Adam.
-pub struct TrainedEncoder {
-    pub(crate) net: EncoderNet,
-    pub(crate) optim: ModuleOptimizer,
-    pub packed: usize,
-}
-
-impl TrainedEncoder {
-    /// `[B, obs_dim]` rows `[packed grid | rest]` → `[μ | rest]`.
-    fn features(net: &EncoderNet, packed: usize, obs: Tensor<2>) -> Tensor<2> {
-        let d = obs.dims()[1];
-        let latent = net.forward(unpack_grids(obs.clone().narrow(1, 0, packed), net.size));
-        match d - packed {
-            0 => latent,
-            rest => Tensor::cat(vec![latent, obs.narrow(1, packed, rest)], 1),
-        }
-    }
-}
-
-/// A GRU of `hidden` units over the first `obs_dim − hidden` floats of an observation row,
-/// from the state in its last `hidden`; on the autodiff device, with its own Adam.
-pub struct Recurrent {
-    pub(crate) gru: Gru,
-    pub(crate) optim: ModuleOptimizer,
-    pub hidden: usize,
-}
-
-impl Recurrent {
-    /// `[B, obs_dim]` rows `[x | h]` → `[x | GRU(x, h)]`.
-    fn features(gru: &Gru, hidden: usize, obs: Tensor<2>) -> Tensor<2> {
-        let d = obs.dims()[1];
-        let x = obs.clone().narrow(1, 0, d - hidden);
-        let h = obs.narrow(1, d - hidden, hidden);
-        let next = gru.forward(x.clone().unsqueeze_dim::<3>(1), Some(h)).squeeze_dim::<2>(1);
-        Tensor::cat(vec![x, next], 1)
-    }
+    /// What stands between the observation and both networks ([`Td3::with_recurrent`],
+    /// [`Td3::with_trained_encoder`]).
+    front: Front,
 }
 
 /// The rows of a [`ReplayBuffer`] on the learner's device, `[capacity, row_width]`, brought up
@@ -261,49 +222,38 @@ impl Td3 {
             rng,
             staging: Vec::new(),
             device_replay: None,
-            recurrent: None,
-            encoder: None,
+            front: Front::Observation,
             cfg,
         }
     }
 
     /// This learner with a GRU of `hidden` units: its observation rows end in the state
     /// before the step, `obs_dim − hidden` floats before it ([`Recurrent`]). Initialised from
-    /// `seed`, like the networks.
+    /// `seed`, like the networks; replaces any other front.
     pub fn with_recurrent(mut self, hidden: usize, seed: u64) -> Self {
         assert!(hidden > 0 && hidden < self.obs_dim, "a GRU state of {hidden} in rows of {}", self.obs_dim);
         let ad = self.device.clone().autodiff();
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
         let gru = crate::vae::seeded(GruConfig::new(self.obs_dim - hidden, hidden, true).init(&ad), &mut rng);
         let optim = AdamConfig::new().with_epsilon(self.cfg.adam_epsilon).init();
-        self.recurrent = Some(Recurrent { gru, optim, hidden });
+        self.front = Front::Recurrent(Box::new(Recurrent { gru, optim, hidden }));
         self
     }
 
     /// This learner with `net` (on the autodiff device) encoding the first `packed` floats of
     /// each row, a packed grid ([`TrainedEncoder`]); built [`Td3::seeing`] the encoding's width.
+    /// Replaces any other front.
     pub fn with_trained_encoder(mut self, net: EncoderNet, packed: usize) -> Self {
         let seen = self.nets.actor.layers[0].weight.dims()[1];
         assert_eq!(seen, self.obs_dim - packed + net.latent(), "the networks see the encoding in the packed grid's place");
         let optim = AdamConfig::new().with_epsilon(self.cfg.adam_epsilon).init();
-        self.encoder = Some(TrainedEncoder { net, optim, packed });
+        self.front = Front::TrainedEncoder(Box::new(TrainedEncoder { net, optim, packed }));
         self
     }
 
-    /// `[N, obs_dim]` rows → what actor and critic see: the rows themselves, or with a GRU
-    /// `[x | GRU(x, h)]`, or with an encoder `[μ | rest]`; through the front's autodiff weights
-    /// where `online` (the critics' loss reaches it), its plain copy otherwise.
-    fn seen_by(&self, obs: Tensor<2>, online: bool) -> Tensor<2> {
-        match (&self.recurrent, &self.encoder) {
-            (Some(r), _) => Recurrent::features(&if online { r.gru.clone() } else { r.gru.valid() }, r.hidden, obs),
-            (_, Some(e)) => TrainedEncoder::features(&if online { e.net.clone() } else { e.net.valid() }, e.packed, obs),
-            _ => obs,
-        }
-    }
-
-    /// [`Td3::seen_by`] on the plain device.
+    /// [`Front::seen`] on the plain device.
     fn seen(&self, obs: Tensor<2>) -> Tensor<2> {
-        self.seen_by(obs, false)
+        self.front.seen(obs, false)
     }
 
     pub fn config(&self) -> &Td3Config {
@@ -327,6 +277,11 @@ impl Td3 {
         self.updates
     }
 
+    /// The stream of minibatches and target smoothing noise, as a checkpoint keeps it.
+    pub fn rng(&self) -> &Pcg64Mcg {
+        &self.rng
+    }
+
     /// The deterministic policy for N envs in one forward pass: `obs` `[N, obs_dim]` →
     /// `actions` `[N, act_dim]` in `[-1, 1]`.
     pub fn act(&self, obs: &[f32], actions: &mut [f32]) {
@@ -341,8 +296,8 @@ impl Td3 {
         let seen = self.seen(x);
         let y = policy(&self.nets.actor.valid(), seen.clone().unsqueeze::<3>()).into_data();
         actions.copy_from_slice(y.as_slice::<f32>().expect("f32 actions"));
-        let r = self.recurrent.as_ref()?;
-        let state = seen.narrow(1, self.obs_dim - r.hidden, r.hidden);
+        let hidden = self.front.recurrent_hidden()?;
+        let state = seen.narrow(1, self.obs_dim - hidden, hidden);
         Some(state.into_data().try_to_vec::<f32>().expect("f32 states"))
     }
 
@@ -367,6 +322,49 @@ impl Td3 {
     /// minibatches are the same: the same indices and noise from the same stream.
     pub fn keep_replay_on_device(&mut self) {
         self.device_replay = Some(DeviceReplay::default());
+    }
+
+    /// Everything a checkpoint keeps of this learner but its update count and stream (the
+    /// trainer's JSON state holds those, [`Self::updates`], [`Self::rng`]): the entries
+    /// `{prefix}nets` (actor, twin critic and both targets), `{prefix}actor_optim`,
+    /// `{prefix}critic_optim`, and a front's `{prefix}gru`, `{prefix}gru_optim` or
+    /// `{prefix}encoder`, `{prefix}encoder_optim`. A prefix tells several learners in one
+    /// file apart.
+    pub fn entries(&self, prefix: &str) -> Result<Vec<PackTensor>> {
+        let mut entries = vec![
+            module_entry(&format!("{prefix}nets"), &self.nets, "the networks")?,
+            optim_entry(&format!("{prefix}actor_optim"), &self.actor_optim, "the actor's Adam state")?,
+            optim_entry(&format!("{prefix}critic_optim"), &self.critic_optim, "the critics' Adam state")?,
+        ];
+        entries.extend(self.front.entries(prefix, true)?);
+        Ok(entries)
+    }
+
+    /// What a policy file keeps of [`Self::entries`]: the networks and the front's weights,
+    /// without Adam states ([`Self::restore_nets`] reads them).
+    pub fn policy_entries(&self, prefix: &str) -> Result<Vec<PackTensor>> {
+        let mut entries = vec![module_entry(&format!("{prefix}nets"), &self.nets, "the networks")?];
+        entries.extend(self.front.entries(prefix, false)?);
+        Ok(entries)
+    }
+
+    /// Restores the networks and the front's weights alone ([`Self::policy_entries`]); this
+    /// learner was built with the config that saved them.
+    pub fn restore_nets(&mut self, reader: &Reader, prefix: &str) -> Result<()> {
+        load_module(reader, &format!("{prefix}nets"), &mut self.nets, "the configured networks")?;
+        self.front.restore_weights(reader, prefix)
+    }
+
+    /// Restores what [`Self::entries`] saved, with the update count and stream the trainer's
+    /// state kept; this learner was built with the config that saved them.
+    pub fn restore(&mut self, reader: &Reader, prefix: &str, updates: u64, rng: Pcg64Mcg) -> Result<()> {
+        self.restore_nets(reader, prefix)?;
+        load_optim(reader, &format!("{prefix}actor_optim"), &mut self.actor_optim)?;
+        load_optim(reader, &format!("{prefix}critic_optim"), &mut self.critic_optim)?;
+        self.front.restore_optim(reader, prefix)?;
+        self.updates = updates;
+        self.rng = rng;
+        Ok(())
     }
 
     /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
@@ -419,7 +417,7 @@ impl Td3 {
 
         // 3. Both critics: one forward [2, B, 1], one backward, one Adam step (and one of the
         // GRU or the encoder, which the critics' loss reaches through what they see).
-        let obs = self.seen_by(Tensor::from_inner(obs), true);
+        let obs = self.front.seen(Tensor::from_inner(obs), true);
         let q = self.nets.critic.forward(Tensor::cat(vec![obs.clone().unsqueeze::<3>(), Tensor::from_inner(action).unsqueeze()], 2));
         let critic_loss = (q - Tensor::from_inner(target).unsqueeze::<3>()).square().sum().div_scalar(b as f32);
         let mut losses = Td3Losses { critic: critic_loss.clone().into_scalar::<f32>(), actor: None };
@@ -427,18 +425,10 @@ impl Td3 {
         let mut all = critic_loss.backward();
         let grads = GradientsParams::from_module(&mut all, &self.nets.critic);
         self.nets.critic = self.critic_optim.step(lr, self.nets.critic.clone(), grads);
-        if let Some(r) = self.recurrent.as_mut() {
-            let grads = GradientsParams::from_module(&mut all, &r.gru);
-            r.gru = r.optim.step(lr, r.gru.clone(), grads);
-        }
-        if let Some(e) = self.encoder.as_mut() {
-            let grads = GradientsParams::from_module(&mut all, &e.net);
-            e.net = e.optim.step(lr, e.net.clone(), grads);
-        }
+        self.front.step(lr, &mut all);
         self.updates += 1;
         // The actor sees the front's output as a given.
-        let front = self.recurrent.is_some() || self.encoder.is_some();
-        let obs = if front { obs.detach() } else { obs }.unsqueeze::<3>();
+        let obs = if self.front.learns() { obs.detach() } else { obs }.unsqueeze::<3>();
 
         // 4. Delayed policy update and Polyak averaging of the targets.
         if self.updates.is_multiple_of(self.cfg.policy_delay as u64) {

@@ -7,10 +7,22 @@
 //!
 //! Seeds ([`super::seeds`]): env `i` is seeded `seed + i`; the networks, minibatches and
 //! target noise `seed + 2³²`; exploration `seed + 2·2³²`; evaluation envs `seed + 3·2³² + i`.
+//!
+//! A checkpoint ([`Trainer::save`]) holds everything needed to continue a run bit for bit, in
+//! one burnpack file written atomically (temp file, then rename):
+//!
+//! | entry | content |
+//! | --- | --- |
+//! | tensors `nets`, `actor_optim`, `critic_optim` (u8) | the learner ([`Td3::entries`]) |
+//! | tensors `replay.*` (f32) | the replay buffer's valid rows ([`ReplayBuffer::entries`]) |
+//! | metadata `format` | [`FORMAT`] |
+//! | metadata `config` | the [`TaskConfig`], JSON |
+//! | metadata `state` | seed, step and update counters, replay head, the RNGs and the envs' state, JSON |
 
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Context, Result, bail};
+use burn::store::burn_pack::Writer;
 use burn::tensor::Device;
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
@@ -22,9 +34,13 @@ use super::pendulum::{self, Pendulum};
 use super::replay::ReplayBuffer;
 use super::seeds::{self, EVALUATION, EXPLORATION, LEARNER};
 use super::td3::{Td3, Td3Config};
+use crate::fsutil::{read_burnpack, write_atomic};
 
 /// The embedded defaults of `hrlnav td3 --task pendulum`.
 pub const PENDULUM_TOML: &str = include_str!("../../configs/td3-pendulum.toml");
+
+/// Value of a checkpoint's `format` metadata entry; other values are refused.
+pub const FORMAT: &str = "hrlnav-td3-checkpoint/1";
 
 /// A TD3 task's config file: the learner and the loop around it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -63,16 +79,29 @@ impl TaskConfig {
 }
 
 pub struct Trainer {
-    pub(crate) cfg: TaskConfig,
-    pub(crate) seed: u64,
-    pub(crate) env: Pendulum,
-    pub(crate) replay: ReplayBuffer,
-    pub(crate) agent: Td3,
+    cfg: TaskConfig,
+    seed: u64,
+    env: Pendulum,
+    replay: ReplayBuffer,
+    agent: Td3,
     /// Draws the random warm-up actions and the exploration noise.
-    pub(crate) rng: Pcg64Mcg,
+    rng: Pcg64Mcg,
     /// Env transitions collected so far, all envs together.
-    pub(crate) steps: u64,
+    steps: u64,
     bounds: ActionBounds,
+}
+
+/// The non-tensor state of a checkpoint, JSON.
+#[derive(Serialize, Deserialize)]
+struct State {
+    seed: u64,
+    steps: u64,
+    updates: u64,
+    replay_head: usize,
+    replay_len: usize,
+    agent_rng: Pcg64Mcg,
+    explore_rng: Pcg64Mcg,
+    env: Pendulum,
 }
 
 impl Trainer {
@@ -161,6 +190,53 @@ impl Trainer {
         let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / episodes as f64).sqrt();
         EvalResult { mean_return: mean, std_return: std }
     }
+
+    /// Writes this run to the checkpoint `path` atomically.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        let r = &self.replay;
+        let state = State {
+            seed: self.seed,
+            steps: self.steps,
+            updates: self.agent.updates(),
+            replay_head: r.head(),
+            replay_len: r.len(),
+            agent_rng: self.agent.rng().clone(),
+            explore_rng: self.rng.clone(),
+            env: self.env.clone(),
+        };
+        let tensors = [self.agent.entries("")?, r.entries("")].concat();
+        let packed = Writer::new(tensors)
+            .with_metadata("format", FORMAT)
+            .with_metadata("config", &serde_json::to_string(&self.cfg)?)
+            .with_metadata("state", &serde_json::to_string(&state)?)
+            .into_bytes()
+            .context("cannot encode the checkpoint")?;
+        write_atomic(path, &packed)
+    }
+
+    /// Reads a checkpoint written by [`Self::save`]; the run continues on `device`. Every
+    /// error names `path`.
+    pub fn load(path: &Path, device: &Device) -> Result<Self> {
+        Self::read(path, device).with_context(|| format!("cannot resume from checkpoint {}", path.display()))
+    }
+
+    fn read(path: &Path, device: &Device) -> Result<Self> {
+        let raw = std::fs::read(path).context("cannot read the file")?;
+        let reader = read_burnpack(raw, FORMAT)?;
+        let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
+        let cfg: TaskConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
+        let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
+        let mut trainer = Self::new(cfg, state.seed, device)?;
+        trainer.agent.restore(&reader, "", state.updates, state.agent_rng)?;
+        trainer.replay.restore(&reader, "", state.replay_len, state.replay_head)?;
+        trainer.rng = state.explore_rng;
+        trainer.steps = state.steps;
+        if state.env.len() != trainer.cfg.train.envs {
+            bail!("{} envs saved, config says {}", state.env.len(), trainer.cfg.train.envs);
+        }
+        trainer.env = state.env;
+        Ok(trainer)
+    }
 }
 
 /// Returns of deterministic evaluation episodes.
@@ -198,7 +274,7 @@ pub struct Td3Request {
 /// checkpointing as asked, and evaluates it.
 pub fn run_pendulum(req: &Td3Request, device: &Device) -> Result<Td3Report> {
     let mut trainer = match &req.resume {
-        Some(path) => super::checkpoint::load(path, device)?,
+        Some(path) => Trainer::load(path, device)?,
         None => Trainer::new(TaskConfig::load_pendulum(req.config.as_deref())?, req.seed, device)?,
     };
     let total = req.steps.unwrap_or(trainer.config().train.steps);
@@ -210,13 +286,13 @@ pub fn run_pendulum(req: &Td3Request, device: &Device) -> Result<Td3Report> {
         trainer.train(total.min(trainer.steps() + chunk));
         bar.set_position(trainer.steps());
         if let (Some(path), Some(_)) = (&req.checkpoint, req.checkpoint_every) {
-            super::checkpoint::save(&trainer, path)?;
+            trainer.save(path)?;
         }
     }
     let wall_s = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     if let Some(path) = &req.checkpoint {
-        super::checkpoint::save(&trainer, path)?;
+        trainer.save(path)?;
     }
     let eval = trainer.evaluate(trainer.config().train.eval_episodes);
     let updates = trainer.agent().updates() - start_updates;

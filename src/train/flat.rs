@@ -20,7 +20,6 @@ use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, lea
 use crate::agent::flat::{ACT_DIM, FlatObserver, action_bounds, to_actions};
 use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
-use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
 use crate::rl::noise::{EnvNoise, explore};
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::seeds::{self, EXPLORATION, LEARNER};
@@ -217,9 +216,9 @@ impl FlatTrainer {
             steps: self.steps,
             episodes: self.episodes,
             updates: self.agent.updates(),
-            replay_head: self.replay.head,
+            replay_head: self.replay.head(),
             replay_len: self.replay.len(),
-            agent_rng: self.agent.rng.clone(),
+            agent_rng: self.agent.rng().clone(),
             explore_rng: self.rng.clone(),
             curriculum: self.curriculum.clone(),
             log: self.log.clone(),
@@ -231,10 +230,10 @@ impl FlatTrainer {
             RunFiles {
                 cfg: &self.cfg,
                 encoders: &[(encoder_file(GridKind::Far), &self.encoder_bytes)],
-                checkpoint: [td3_entries("", &self.agent)?, replay_entries("", &self.replay)].concat(),
+                checkpoint: [self.agent.entries("")?, self.replay.entries("")].concat(),
                 checkpoint_format: FORMAT,
                 state: serde_json::to_string(&state)?,
-                policy: td3_entries("", &self.agent)?.into_iter().filter(|t| t.name == "nets").collect(),
+                policy: self.agent.policy_entries("")?,
                 policy_format: FLAT_POLICY_FORMAT,
                 metrics_csv: metrics_csv(&self.log),
                 curves: learning_curves(&format!("flat agent, {}", self.cfg.sim.world.kind.name()), &self.log),
@@ -250,8 +249,8 @@ impl FlatTrainer {
         let state: State = checkpoint.state()?;
         let mut trainer = Self::start(run.cfg, encoder, device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", checkpoint.path.display());
-        load_td3(&checkpoint.reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
-        load_replay(&checkpoint.reader, "", &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
+        trainer.agent.restore(&checkpoint.reader, "", state.updates, state.agent_rng).with_context(ctx)?;
+        trainer.replay.restore(&checkpoint.reader, "", state.replay_len, state.replay_head).with_context(ctx)?;
         trainer.rng = state.explore_rng;
         // The resumed session's episodes are new: their noise comes from the run's stream.
         trainer.noise.draw_all(&mut trainer.rng);

@@ -40,7 +40,7 @@ use super::{CsvRow, Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Win
 use crate::agent::features::EnvMemory;
 use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Known, Layer, LayerSettings, Motion, P3, Subgoal, f2, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
-use crate::rl::checkpoint::{NET_ENTRIES, bytes_entry, float_entry, floats, load_nets, load_replay, load_td3, replay_entries, td3_entries};
+use crate::rl::checkpoint::{bytes_entry, float_entry, floats};
 use crate::rl::noise::EnvNoise;
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
@@ -162,7 +162,7 @@ impl Learner {
         if self.settings.updates_per_vec_step > 0.0 {
             self.credit += self.settings.updates_per_vec_step;
         }
-        if self.replay.len() < self.settings.learning_starts.max(td3.cfg.batch_size) {
+        if self.replay.len() < self.settings.learning_starts.max(td3.config().batch_size) {
             self.credit = 0.0;
             return 0;
         }
@@ -421,7 +421,7 @@ impl HrlTrainer {
         let mut t = Self::start(cfg, bytes, device, 0)?;
         let file = source.file(crate::run::POLICY_FILE, POLICY_FORMAT)?;
         for layer in [Layer::L1, Layer::L2] {
-            load_nets(&file.reader, PREFIX[idx(layer)], layer_agent(&mut t.agent, layer)).with_context(|| format!("cannot load {}", file.path.display()))?;
+            layer_agent(&mut t.agent, layer).restore_nets(&file.reader, PREFIX[idx(layer)]).with_context(|| format!("cannot load {}", file.path.display()))?;
         }
         Ok(t)
     }
@@ -719,8 +719,8 @@ impl HrlTrainer {
             steps: self.steps,
             episodes: self.episodes,
             updates: self.updates(),
-            agent_rngs: td3s.map(|t| t.rng.clone()),
-            replay_heads: l.each_ref().map(|l| l.replay.head),
+            agent_rngs: td3s.map(|t| t.rng().clone()),
+            replay_heads: l.each_ref().map(|l| l.replay.head()),
             replay_lens: l.each_ref().map(|l| l.replay.len()),
             credit: l.each_ref().map(|l| l.credit),
             running: l.each_ref().map(|l| l.running),
@@ -735,15 +735,17 @@ impl HrlTrainer {
         };
         let mut tensors = self.p3_entries()?;
         for k in 0..3 {
-            tensors.extend(td3_entries(PREFIX[k], td3s[k])?);
-            tensors.extend(replay_entries(PREFIX[k], &l[k].replay));
+            tensors.extend(td3s[k].entries(PREFIX[k])?);
+            tensors.extend(l[k].replay.entries(PREFIX[k]));
         }
         for (name, ring) in [("p3.reached", &self.p3.rings[0]), ("p3.not_reached", &self.p3.rings[1])] {
             tensors.push(float_entry(name, &ring.data[..ring.len * ring.width], vec![ring.len, ring.width]));
         }
         // The policy file: the networks alone, without Adam states and replay.
-        let nets: Vec<PackTensor> =
-            tensors.iter().filter(|t| t.name == "p3.net" || PREFIX.iter().any(|p| NET_ENTRIES.iter().any(|e| t.name == format!("{p}{e}")))).cloned().collect();
+        let mut nets: Vec<PackTensor> = tensors.iter().filter(|t| t.name == "p3.net").cloned().collect();
+        for k in 0..3 {
+            nets.extend(td3s[k].policy_entries(PREFIX[k])?);
+        }
         write_run_files(
             dir,
             RunFiles {
@@ -772,8 +774,8 @@ impl HrlTrainer {
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
         for layer in LAYERS {
             let k = idx(layer);
-            load_td3(&reader, PREFIX[k], layer_agent(&mut t.agent, layer), state.updates[k], state.agent_rngs[k].clone()).with_context(ctx)?;
-            load_replay(&reader, PREFIX[k], &mut t.learners[k].replay, state.replay_lens[k], state.replay_heads[k]).with_context(ctx)?;
+            layer_agent(&mut t.agent, layer).restore(&reader, PREFIX[k], state.updates[k], state.agent_rngs[k].clone()).with_context(ctx)?;
+            t.learners[k].replay.restore(&reader, PREFIX[k], state.replay_lens[k], state.replay_heads[k]).with_context(ctx)?;
             let learner = &mut t.learners[k];
             (learner.credit, learner.running, learner.hindsight) = (state.credit[k], state.running[k], state.hindsight[k]);
         }
