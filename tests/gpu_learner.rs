@@ -46,7 +46,7 @@ fn gpu_td3_update_agrees_with_flex() {
     on_gpu.keep_replay_on_device();
     assert_eq!(on_flex.parameters(), on_gpu.parameters(), "the same initial weights");
     for k in 0..4 {
-        let (lf, lg) = (on_flex.update(&replay), on_gpu.update(&replay));
+        let (lf, lg) = (on_flex.update(&replay).read(), on_gpu.update(&replay).read());
         assert!((lf.critic - lg.critic).abs() <= 1e-3 * lf.critic.abs().max(1e-3), "update {k}: critic loss {} vs {}", lf.critic, lg.critic);
         assert_eq!(lf.actor.is_some(), lg.actor.is_some());
     }

@@ -94,7 +94,7 @@ fn a_replay_mirrored_on_the_device_gives_the_same_updates() {
             let o = [k.sin(), k.cos(), 0.01 * k];
             replay.push(&o, &[(0.3 * k).sin(), (0.7 * k).cos()], &[k.sin()], &[o[1], o[2], o[0]], &[(k as u32).is_multiple_of(5)]);
         }
-        let (h, m) = (host.update(&replay), mirrored.update(&replay));
+        let (h, m) = (host.update(&replay).read(), mirrored.update(&replay).read());
         assert_eq!(h, m, "round {round}");
     }
     assert_eq!(host.parameters(), mirrored.parameters());

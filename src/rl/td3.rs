@@ -21,6 +21,9 @@
 //! current weights (no target copy). With a [`TrainedEncoder`] (Fig. 4's concurrent setup),
 //! a row starts with a packed grid that a VAE's encoder, trained the same way, turns into the
 //! latent the networks see.
+//!
+//! The losses stay on the device ([`Td3Losses`]) until a caller reads them, so that an update
+//! does not wait for the device; [`super::losses::LossLog`] reads a window's worth back at once.
 
 use anyhow::Result;
 use burn::module::Module;
@@ -35,6 +38,7 @@ use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{Reader, load_module, load_optim, module_entry, optim_entry};
 use super::front::{Front, Recurrent, TrainedEncoder};
+use super::losses::Td3Losses;
 use super::mlp::MlpStack;
 use super::replay::ReplayBuffer;
 use crate::vae::EncoderNet;
@@ -367,7 +371,8 @@ impl Td3 {
         Ok(())
     }
 
-    /// One TD3 gradient update on a minibatch drawn uniformly from `replay`.
+    /// One TD3 gradient update on a minibatch drawn uniformly from `replay`; its losses stay
+    /// on the device.
     pub fn update(&mut self, replay: &ReplayBuffer) -> Td3Losses {
         let (o, a, b) = (self.obs_dim, self.act_dim, self.cfg.batch_size);
         let row = replay.row_width();
@@ -420,7 +425,7 @@ impl Td3 {
         let obs = self.front.seen(Tensor::from_inner(obs), true);
         let q = self.nets.critic.forward(Tensor::cat(vec![obs.clone().unsqueeze::<3>(), Tensor::from_inner(action).unsqueeze()], 2));
         let critic_loss = (q - Tensor::from_inner(target).unsqueeze::<3>()).square().sum().div_scalar(b as f32);
-        let mut losses = Td3Losses { critic: critic_loss.clone().into_scalar::<f32>(), actor: None };
+        let mut losses = Td3Losses { critic: critic_loss.clone().inner(), actor: None };
         let lr = self.cfg.learning_rate;
         let mut all = critic_loss.backward();
         let grads = GradientsParams::from_module(&mut all, &self.nets.critic);
@@ -434,7 +439,7 @@ impl Td3 {
         if self.updates.is_multiple_of(self.cfg.policy_delay as u64) {
             let pi = policy(&self.nets.actor, obs.clone());
             let actor_loss = self.nets.critic.forward_first_detached(Tensor::cat(vec![obs, pi], 2)).mean().neg();
-            losses.actor = Some(actor_loss.clone().into_scalar::<f32>());
+            losses.actor = Some(actor_loss.clone().inner());
             let grads = GradientsParams::from_grads(actor_loss.backward(), &self.nets.actor);
             self.nets.actor = self.actor_optim.step(lr, self.nets.actor.clone(), grads);
             let tau = self.cfg.tau;
@@ -443,14 +448,6 @@ impl Td3 {
         }
         losses
     }
-}
-
-/// The losses of one update: the twin critics' summed squared TD error per sample, and the
-/// actor's `−Q1` when this update stepped the actor.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Td3Losses {
-    pub critic: f32,
-    pub actor: Option<f32>,
 }
 
 /// `tanh` of the actor MLP: `obs` `[1, B, obs_dim]` → actions `[1, B, act_dim]` in `[-1, 1]`.

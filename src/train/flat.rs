@@ -196,8 +196,7 @@ impl FlatTrainer {
         if self.steps >= td3.learning_starts as u64 {
             let t_learn = Instant::now();
             for _ in 0..n * td3.updates_per_step + self.cfg.run.flat.updates_per_vec_step {
-                let l = self.agent.update(&self.replay);
-                self.window.losses(l.critic, l.actor);
+                self.window.losses.push(self.agent.update(&self.replay));
                 self.window.updates += 1;
             }
             self.window.learn_s += t_learn.elapsed().as_secs_f64();

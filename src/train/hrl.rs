@@ -41,6 +41,7 @@ use crate::agent::features::EnvMemory;
 use crate::agent::hrl::{DetectorCounts, EnvLayers, Explore, HrlAgent, HrlSettings, Known, Layer, LayerSettings, Motion, P3, Subgoal, f2, r_act, r_prog};
 use crate::render::chart::{Chart, Series};
 use crate::rl::checkpoint::{bytes_entry, float_entry, floats};
+use crate::rl::losses::LossLog;
 use crate::rl::noise::EnvNoise;
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
@@ -169,14 +170,8 @@ impl Learner {
         let mut made = 0;
         while self.credit >= 1.0 {
             self.credit -= 1.0;
-            let l = td3.update(&self.replay);
-            let w = &mut self.window;
-            w.updates += 1;
-            w.critic_sum += l.critic as f64;
-            if let Some(a) = l.actor {
-                w.actor_sum += a as f64;
-                w.actor_n += 1;
-            }
+            self.window.losses.push(td3.update(&self.replay));
+            self.window.updates += 1;
             made += 1;
         }
         made
@@ -216,9 +211,8 @@ struct LayerWindow {
     transitions: u64,
     reward_sum: f64,
     updates: u64,
-    critic_sum: f64,
-    actor_sum: f64,
-    actor_n: u64,
+    /// Read back when the row is written.
+    losses: LossLog,
 }
 
 /// One layer's columns of a metrics row.
@@ -826,11 +820,12 @@ impl RunTrainer for HrlTrainer {
         let per = |x: f64, n: u64| if n == 0 { f64::NAN } else { x / n as f64 };
         let layers = self.learners.each_ref().map(|l| {
             let w = &l.window;
+            let losses = w.losses.sums();
             LayerRow {
                 transitions: w.transitions,
                 mean_reward: per(w.reward_sum, w.transitions),
-                critic_loss: per(w.critic_sum, w.updates),
-                actor_loss: per(w.actor_sum, w.actor_n),
+                critic_loss: losses.critic_mean(),
+                actor_loss: losses.actor_mean(),
                 updates_per_sec: w.updates as f64 / seconds.max(1e-9),
                 hindsight: l.hindsight,
             }

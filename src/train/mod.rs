@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::CurriculumConfig;
 use crate::render::chart::{Chart, Series, savitzky_golay};
+use crate::rl::losses::LossLog;
 pub use crate::run::{AgentKind, CurriculumSchedule, FlatSettings, RunConfig, RunSections, TRAIN_TOML, TrainSettings};
 use crate::run::{CHECKPOINT_FILE, POLICY_FILE, RunFolder};
 use crate::sim::EpisodeInfo;
@@ -384,10 +385,8 @@ pub struct Window {
     collisions: u64,
     timeouts: u64,
     return_sum: f64,
-    critic_sum: f64,
-    critic_n: u64,
-    actor_sum: f64,
-    actor_n: u64,
+    /// The updates' losses, read back when the row is written.
+    pub losses: LossLog,
     pub steps: u64,
     pub updates: u64,
     pub sim_s: f64,
@@ -404,18 +403,10 @@ impl Window {
         self.return_sum += episode_return as f64;
     }
 
-    pub fn losses(&mut self, critic: f32, actor: Option<f32>) {
-        self.critic_sum += critic as f64;
-        self.critic_n += 1;
-        if let Some(a) = actor {
-            self.actor_sum += a as f64;
-            self.actor_n += 1;
-        }
-    }
-
     /// The row closing this window, `seconds` after it opened.
     pub fn row(&self, step: u64, episodes: u64, max_geodesic: Option<f32>, seconds: f64, wall_s: f64) -> MetricsRow {
         let per = |x: f64, n: u64| if n == 0 { f64::NAN } else { x / n as f64 };
+        let losses = self.losses.sums();
         MetricsRow {
             step,
             episodes,
@@ -423,8 +414,8 @@ impl Window {
             mean_return: per(self.return_sum, self.episodes),
             collision_rate: per(self.collisions as f64, self.episodes),
             timeout_rate: per(self.timeouts as f64, self.episodes),
-            critic_loss: per(self.critic_sum, self.critic_n),
-            actor_loss: per(self.actor_sum, self.actor_n),
+            critic_loss: losses.critic_mean(),
+            actor_loss: losses.actor_mean(),
             env_steps_per_sec: self.steps as f64 / seconds.max(1e-9),
             updates_per_sec: self.updates as f64 / seconds.max(1e-9),
             max_geodesic,
