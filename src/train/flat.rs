@@ -11,8 +11,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use rand::{Rng, SeedableRng};
-use rand_distr::{Distribution, Normal};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
@@ -21,9 +20,9 @@ use super::{Curriculum, MetricsRow, RunConfig, RunFiles, RunTrainer, Window, lea
 use crate::agent::flat::{ACT_DIM, FlatObserver, action_bounds, to_actions};
 use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
-use crate::rl::checkpoint::{load_replay, load_td3, replay_entries, td3_entries};
-use crate::rl::noise::EnvNoise;
+use crate::rl::noise::{EnvNoise, explore};
 use crate::rl::replay::ReplayBuffer;
+use crate::rl::seeds::{self, EXPLORATION, LEARNER};
 use crate::rl::td3::Td3;
 use crate::run::{FLAT_POLICY_FORMAT, RunFolder, encoder_file};
 use crate::sim::{Action, VecEnv};
@@ -31,10 +30,6 @@ use crate::vae::{GridEncoder, GridKind};
 
 /// Value of the checkpoint's `format` metadata entry.
 pub const FORMAT: &str = "hrlnav-flat-checkpoint/1";
-const SEED_STRIDE: u64 = 1 << 32;
-/// A resumed run's envs start new episodes from seeds `seed + (k + 1)·2⁴⁰` (`k` = resumes
-/// before), far from the first start's `seed + i` and from evaluation seeds.
-const RESUME_STRIDE: u64 = 1 << 40;
 
 /// The non-tensor state of a checkpoint, JSON.
 #[derive(Serialize, Deserialize)]
@@ -95,7 +90,7 @@ impl FlatTrainer {
         let env = cfg.training_env(device)?;
         let observer = cfg.run.flat.observer(&cfg.sim)?;
         let obs_dim = observer.dim(encoder.latent());
-        let mut agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, &device.burn, t.seed.wrapping_add(SEED_STRIDE));
+        let mut agent = Td3::new(cfg.run.td3.clone(), obs_dim, ACT_DIM, &device.burn, seeds::stream(t.seed, LEARNER));
         if device.gpu.is_some() {
             agent.keep_replay_on_device();
         }
@@ -105,7 +100,7 @@ impl FlatTrainer {
             bounds: action_bounds(env.robot()),
             observer,
             shield: cfg.run.filter(None).agent_shield(&cfg.sim)?,
-            rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
+            rng: Pcg64Mcg::seed_from_u64(seeds::stream(t.seed, EXPLORATION)),
             noise: EnvNoise::new(t.envs, cfg.run.td3.exploration_noise, cfg.run.flat.exploration_noise_range),
             steps: 0,
             episodes: 0,
@@ -128,9 +123,10 @@ impl FlatTrainer {
         Ok(trainer)
     }
 
-    /// New episodes in every env: from `seed + i` at the start, from fresh seeds on resume.
+    /// New episodes in every env: from `seed + i` at the start, from fresh seeds on resume
+    /// ([`seeds::resumed`]).
     fn reset_envs(&mut self) -> Result<()> {
-        let seed = self.cfg.run.train.seed.wrapping_add(self.resumes * RESUME_STRIDE);
+        let seed = seeds::resumed(self.cfg.run.train.seed, self.resumes);
         self.env.set_curriculum(self.curriculum.bound());
         let obs = self.env.reset(seed)?;
         let latents = self.encoder.encode_all(obs);
@@ -145,14 +141,12 @@ impl FlatTrainer {
         let n = self.env.len();
         let td3 = &self.cfg.run.td3;
         let mut normalized = vec![0.0f32; n * ACT_DIM];
-        if self.steps < td3.learning_starts as u64 {
-            normalized.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
-        } else {
+        let warm_up = self.steps < td3.learning_starts as u64;
+        if !warm_up {
             self.agent.act(&self.obs, &mut normalized);
-            for (i, a) in normalized.chunks_exact_mut(ACT_DIM).enumerate() {
-                let noise = Normal::new(0.0, self.noise.std(i)).expect("validated noise std");
-                a.iter_mut().for_each(|x| *x = (*x + noise.sample(&mut self.rng)).clamp(-1.0, 1.0));
-            }
+        }
+        for (i, a) in normalized.chunks_exact_mut(ACT_DIM).enumerate() {
+            explore(&mut self.rng, a, warm_up, None, self.noise.std(i));
         }
         let mut actions = vec![Action::default(); n];
         to_actions(&normalized, &self.bounds, &mut actions);
@@ -202,8 +196,7 @@ impl FlatTrainer {
         if self.steps >= td3.learning_starts as u64 {
             let t_learn = Instant::now();
             for _ in 0..n * td3.updates_per_step + self.cfg.run.flat.updates_per_vec_step {
-                let l = self.agent.update(&self.replay);
-                self.window.losses(l.critic, l.actor);
+                self.window.losses.push(self.agent.update(&self.replay));
                 self.window.updates += 1;
             }
             self.window.learn_s += t_learn.elapsed().as_secs_f64();
@@ -222,9 +215,9 @@ impl FlatTrainer {
             steps: self.steps,
             episodes: self.episodes,
             updates: self.agent.updates(),
-            replay_head: self.replay.head,
+            replay_head: self.replay.head(),
             replay_len: self.replay.len(),
-            agent_rng: self.agent.rng.clone(),
+            agent_rng: self.agent.rng().clone(),
             explore_rng: self.rng.clone(),
             curriculum: self.curriculum.clone(),
             log: self.log.clone(),
@@ -236,10 +229,10 @@ impl FlatTrainer {
             RunFiles {
                 cfg: &self.cfg,
                 encoders: &[(encoder_file(GridKind::Far), &self.encoder_bytes)],
-                checkpoint: [td3_entries("", &self.agent)?, replay_entries("", &self.replay)].concat(),
+                checkpoint: [self.agent.entries("")?, self.replay.entries("")].concat(),
                 checkpoint_format: FORMAT,
                 state: serde_json::to_string(&state)?,
-                policy: td3_entries("", &self.agent)?.into_iter().filter(|t| t.name == "nets").collect(),
+                policy: self.agent.policy_entries("")?,
                 policy_format: FLAT_POLICY_FORMAT,
                 metrics_csv: metrics_csv(&self.log),
                 curves: learning_curves(&format!("flat agent, {}", self.cfg.sim.world.kind.name()), &self.log),
@@ -255,8 +248,8 @@ impl FlatTrainer {
         let state: State = checkpoint.state()?;
         let mut trainer = Self::start(run.cfg, encoder, device, state.resumes + 1)?;
         let ctx = || format!("cannot resume from checkpoint {}", checkpoint.path.display());
-        load_td3(&checkpoint.reader, "", &mut trainer.agent, state.updates, state.agent_rng).with_context(ctx)?;
-        load_replay(&checkpoint.reader, "", &mut trainer.replay, state.replay_len, state.replay_head).with_context(ctx)?;
+        trainer.agent.restore(&checkpoint.reader, "", state.updates, state.agent_rng).with_context(ctx)?;
+        trainer.replay.restore(&checkpoint.reader, "", state.replay_len, state.replay_head).with_context(ctx)?;
         trainer.rng = state.explore_rng;
         // The resumed session's episodes are new: their noise comes from the run's stream.
         trainer.noise.draw_all(&mut trainer.rng);

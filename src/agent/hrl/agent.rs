@@ -16,6 +16,7 @@ use crate::agent::flat::action_bounds;
 use crate::agent::frontier::FrontierMapper;
 use crate::agent::shield::Shield;
 use crate::rl::ActionBounds;
+use crate::rl::seeds;
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::robot::RobotParams;
 use crate::sim::sensor::Observations;
@@ -49,7 +50,7 @@ impl HrlAgent {
     /// L3's GRU).
     pub fn new(settings: HrlSettings, td3: &Td3Config, far: GridEncoder, near: GridEncoder, robot: RobotParams, device: &Device, seed: u64) -> Self {
         let observations = settings.layouts(far.latent(), near.latent(), far.config.size);
-        let layer_seed = |k: u64| seed.wrapping_add(k << 32);
+        let layer_seed = |k: u64| seeds::stream(seed, k);
         let learner = |layer: Layer| {
             Td3::new(settings.learners()[layer].td3(td3), observations[layer].dim(), ACT[layer.index()], device, layer_seed(layer.index() as u64 + 1))
         };

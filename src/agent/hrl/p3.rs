@@ -1,18 +1,17 @@
 //! `p3`, the target detector (paper §3): the probability that an observation shows the
 //! target reached, its settings, and the counts of its decisions against the ground truth.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::store::burn_pack::{Bytes, Reader, Tensor as PackTensor};
-use burn::store::{BurnpackStore, ModuleSnapshot};
+use burn::store::burn_pack::{Reader, Tensor as PackTensor};
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use crate::agent::features::{Feature, ObsLayout, Row, Sectors};
-use crate::rl::checkpoint::{bytes_entry, entry};
+use crate::rl::checkpoint::{load_module, load_optim, module_entry, optim_entry};
 use crate::rl::mlp::MlpStack;
 use crate::sim::sensor::Observations;
 use crate::vae::GridEncoder;
@@ -186,21 +185,18 @@ impl P3 {
     /// Its entries of a checkpoint or policy file: `p3.net` (the network's burn-store pack)
     /// and, with `optim`, `p3.optim` (its Adam state).
     pub fn entries(&self, optim: bool) -> Result<Vec<PackTensor>> {
-        let mut store = BurnpackStore::from_bytes(None);
-        self.net.clone().save_into(&mut store).context("cannot pack p3")?;
-        let mut out = vec![bytes_entry("p3.net", store.get_bytes().context("cannot pack p3")?)];
+        let mut out = vec![module_entry("p3.net", &self.net, "p3")?];
         if optim {
-            out.push(bytes_entry("p3.optim", self.optim.into_bytes().context("cannot pack p3's Adam state")?));
+            out.push(optim_entry("p3.optim", &self.optim, "p3's Adam state")?);
         }
         Ok(out)
     }
 
     /// Restores what [`Self::entries`] wrote (the Adam state only with `optim`).
     pub fn restore(&mut self, reader: &Reader, optim: bool) -> Result<()> {
-        let mut store = BurnpackStore::from_bytes(Some(Bytes::from_bytes_vec(entry(reader, "p3.net")?)));
-        self.net.load_from(&mut store).context("entry `p3.net` does not fit the configured p3")?;
+        load_module(reader, "p3.net", &mut self.net, "the configured p3")?;
         if optim {
-            self.optim = self.optim.clone().from_bytes(Bytes::from_bytes_vec(entry(reader, "p3.optim")?)).context("invalid entry `p3.optim`")?;
+            load_optim(reader, "p3.optim", &mut self.optim)?;
         }
         Ok(())
     }

@@ -4,14 +4,12 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use burn::store::burn_pack::Tensor as PackTensor;
 use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::metrics::curves;
 use super::{FORMAT, HrlRow, HrlTrainer, POLICY_FORMAT};
 use crate::agent::hrl::Layer;
-use crate::rl::checkpoint::{NET_ENTRIES, load_replay, load_td3, replay_entries, td3_entries};
 use crate::run::{HRL_LAYER_PREFIX as PREFIX, RunFile, RunFolder, encoder_file};
 use crate::train::device::TrainDevice;
 use crate::train::{Curriculum, RunFiles, metrics_csv, write_run_files};
@@ -46,8 +44,8 @@ impl HrlTrainer {
             steps: self.steps,
             episodes: self.episodes,
             updates: self.updates(),
-            agent_rngs: td3.each_ref().map(|t| t.rng.clone()),
-            replay_heads: l.each_ref().map(|l| l.replay.head),
+            agent_rngs: td3.each_ref().map(|t| t.rng().clone()),
+            replay_heads: l.each_ref().map(|l| l.replay.head()),
             replay_lens: l.each_ref().map(|l| l.replay.len()),
             credit: l.each_ref().map(|l| l.credit),
             running: l.each_ref().map(|l| l.running),
@@ -62,13 +60,15 @@ impl HrlTrainer {
         };
         let mut tensors = self.agent.p3.entries(true)?;
         for layer in Layer::ALL {
-            tensors.extend(td3_entries(PREFIX[layer.index()], &td3[layer])?);
-            tensors.extend(replay_entries(PREFIX[layer.index()], &l[layer].replay));
+            tensors.extend(td3[layer].entries(PREFIX[layer.index()])?);
+            tensors.extend(l[layer].replay.entries(PREFIX[layer.index()]));
         }
         tensors.extend(self.p3.entries());
         // The policy file: the networks alone, without Adam states and replay.
-        let nets: Vec<PackTensor> =
-            tensors.iter().filter(|t| t.name == "p3.net" || PREFIX.iter().any(|p| NET_ENTRIES.iter().any(|e| t.name == format!("{p}{e}")))).cloned().collect();
+        let mut nets = self.agent.p3.entries(false)?;
+        for layer in Layer::ALL {
+            nets.extend(td3[layer].policy_entries(PREFIX[layer.index()])?);
+        }
         write_run_files(
             dir,
             RunFiles {
@@ -97,8 +97,8 @@ impl HrlTrainer {
         let ctx = || format!("cannot resume from checkpoint {}", path.display());
         for layer in Layer::ALL {
             let k = layer.index();
-            load_td3(&reader, PREFIX[k], &mut t.agent.td3[layer], state.updates[k], state.agent_rngs[k].clone()).with_context(ctx)?;
-            load_replay(&reader, PREFIX[k], &mut t.learners[layer].replay, state.replay_lens[k], state.replay_heads[k]).with_context(ctx)?;
+            t.agent.td3[layer].restore(&reader, PREFIX[k], state.updates[k], state.agent_rngs[k].clone()).with_context(ctx)?;
+            t.learners[layer].replay.restore(&reader, PREFIX[k], state.replay_lens[k], state.replay_heads[k]).with_context(ctx)?;
             let learner = &mut t.learners[layer];
             (learner.credit, learner.running, learner.hindsight) = (state.credit[k], state.running[k], state.hindsight[k]);
         }

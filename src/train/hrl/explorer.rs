@@ -2,11 +2,10 @@
 //! Gaussian noise or a share of uniform actions; tests only once a layer learns.
 
 use rand::Rng;
-use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64Mcg;
 
 use crate::agent::hrl::{Explore, HrlSettings, Layer};
-use crate::rl::noise::EnvNoise;
+use crate::rl::noise::{EnvNoise, explore};
 
 /// The layers' exploration over one vec step.
 pub struct Explorer<'a> {
@@ -29,12 +28,7 @@ impl Explore for Explorer<'_> {
         if self.frozen[layer] {
             return;
         }
-        let l = self.settings.learners()[layer];
-        if self.warm_up[layer] || self.rng.random::<f32>() < l.random_action_probability {
-            action.iter_mut().for_each(|x| *x = self.rng.random_range(-1.0..1.0));
-        } else {
-            let noise = Normal::new(0.0, self.noise[layer].std(env)).expect("validated noise std");
-            action.iter_mut().for_each(|x| *x = (*x + noise.sample(self.rng)).clamp(-1.0, 1.0));
-        }
+        let uniform = self.settings.learners()[layer].random_action_probability;
+        explore(self.rng, action, self.warm_up[layer], Some(uniform), self.noise[layer].std(env));
     }
 }

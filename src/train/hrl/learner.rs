@@ -1,6 +1,7 @@
 //! One layer's learning beside its TD3 networks (the agent holds those: acting needs them).
 
 use crate::agent::hrl::LayerSettings;
+use crate::rl::losses::LossLog;
 use crate::rl::replay::ReplayBuffer;
 use crate::rl::td3::Td3;
 use crate::train::hac::Transition;
@@ -31,9 +32,8 @@ pub struct LayerWindow {
     pub transitions: u64,
     pub reward_sum: f64,
     pub updates: u64,
-    pub critic_sum: f64,
-    pub actor_sum: f64,
-    pub actor_n: u64,
+    /// Read back when the row is written, so that an update never waits for the device.
+    pub losses: LossLog,
 }
 
 impl Learner {
@@ -86,21 +86,15 @@ impl Learner {
         if self.settings.updates_per_vec_step > 0.0 {
             self.credit += self.settings.updates_per_vec_step;
         }
-        if self.replay.len() < self.settings.learning_starts.max(td3.cfg.batch_size) {
+        if self.replay.len() < self.settings.learning_starts.max(td3.config().batch_size) {
             self.credit = 0.0;
             return 0;
         }
         let mut made = 0;
         while self.credit >= 1.0 {
             self.credit -= 1.0;
-            let l = td3.update(&self.replay);
-            let w = &mut self.window;
-            w.updates += 1;
-            w.critic_sum += l.critic as f64;
-            if let Some(a) = l.actor {
-                w.actor_sum += a as f64;
-                w.actor_n += 1;
-            }
+            self.window.losses.push(td3.update(&self.replay));
+            self.window.updates += 1;
             made += 1;
         }
         made

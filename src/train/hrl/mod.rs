@@ -41,8 +41,8 @@ use super::hac::{self, GoalRule, SpanEnd, SpanStep, hindsight_goal_action, hinds
 use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window};
 use crate::agent::hrl::hierarchy::{Issued, SpanEnds};
 use crate::agent::hrl::{Advance, EnvLayers, Hierarchy, HrlAgent, HrlSettings, Layer, Subgoal, f2};
-use crate::rl::checkpoint::load_nets;
 use crate::rl::noise::EnvNoise;
+use crate::rl::seeds;
 use crate::run::{HRL_LAYER_PREFIX as PREFIX, RunFolder};
 use crate::sim::VecEnv;
 use crate::sim::motion::Motion;
@@ -56,9 +56,6 @@ use p3_samples::P3Samples;
 /// Value of the checkpoint's `format` metadata entry.
 pub const FORMAT: &str = "hrlnav-hrl-checkpoint/1";
 pub use crate::run::HRL_POLICY_FORMAT as POLICY_FORMAT;
-const SEED_STRIDE: u64 = 1 << 32;
-/// As the flat trainer: a resumed run's envs start from seeds `seed + (k + 1)·2⁴⁰`.
-const RESUME_STRIDE: u64 = 1 << 40;
 
 /// A higher layer's action in progress: its observation and action at issue, `r_env` so far,
 /// and (L2) the goal's motion when the subgoal was issued.
@@ -136,14 +133,14 @@ impl HrlTrainer {
         let mut t = Self::start(cfg, bytes, device, 0)?;
         let file = source.file(crate::run::POLICY_FILE, POLICY_FORMAT)?;
         for layer in [Layer::L1, Layer::L2] {
-            load_nets(&file.reader, PREFIX[layer.index()], &mut t.agent.td3[layer]).with_context(|| format!("cannot load {}", file.path.display()))?;
+            t.agent.td3[layer].restore_nets(&file.reader, PREFIX[layer.index()]).with_context(|| format!("cannot load {}", file.path.display()))?;
         }
         Ok(t)
     }
 
     fn start(cfg: RunConfig, encoder_bytes: [Vec<u8>; 2], device: &TrainDevice, resumes: u64) -> Result<Self> {
         let t = &cfg.run.train;
-        let mut agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], &device.burn, t.seed.wrapping_add(SEED_STRIDE))?;
+        let mut agent = cfg.hrl_agent(&encoder_bytes[0], &encoder_bytes[1], &device.burn, seeds::stream(t.seed, seeds::LEARNER))?;
         let env = cfg.training_env(device)?;
         let h = &cfg.run.hrl;
         agent.validate_sensor(env.obs().beams)?;
@@ -160,7 +157,7 @@ impl HrlTrainer {
             spans: vec![Spans::default(); n],
             noise: h.learners().map(|l| EnvNoise::new(n, l.exploration_noise, l.exploration_noise_range)),
             p3: P3Samples::new(h.p3.buffer_size, &agent.p3),
-            rng: Pcg64Mcg::seed_from_u64(t.seed.wrapping_add(2 * SEED_STRIDE)),
+            rng: Pcg64Mcg::seed_from_u64(seeds::stream(t.seed, seeds::EXPLORATION)),
             steps: 0,
             episodes: 0,
             curriculum: Curriculum::new(&cfg.run.schedule),
@@ -180,7 +177,7 @@ impl HrlTrainer {
 
     /// New episodes in every env: from `seed + i` at the start, from fresh seeds on resume.
     fn reset_envs(&mut self) -> Result<()> {
-        let seed = self.cfg.run.train.seed.wrapping_add(self.resumes * RESUME_STRIDE);
+        let seed = seeds::resumed(self.cfg.run.train.seed, self.resumes);
         self.env.set_curriculum(self.curriculum.bound());
         self.env.reset(seed)?;
         self.hierarchy.begin_all();
@@ -444,11 +441,12 @@ impl RunTrainer for HrlTrainer {
         let per = |x: f64, n: u64| if n == 0 { f64::NAN } else { x / n as f64 };
         let layers = self.learners.each_ref().map(|l| {
             let w = &l.window;
+            let losses = w.losses.sums();
             LayerRow {
                 transitions: w.transitions,
                 mean_reward: per(w.reward_sum, w.transitions),
-                critic_loss: per(w.critic_sum, w.updates),
-                actor_loss: per(w.actor_sum, w.actor_n),
+                critic_loss: losses.critic_mean(),
+                actor_loss: losses.actor_mean(),
                 updates_per_sec: w.updates as f64 / seconds.max(1e-9),
                 hindsight: l.hindsight,
             }
