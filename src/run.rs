@@ -38,6 +38,7 @@ use crate::agent::hrl::{HrlAgent, HrlPolicy, HrlSettings, P3, P3Settings};
 use crate::agent::shield::SafetyFilter;
 use crate::config::{Config, parse_over_defaults};
 use crate::fsutil::read_burnpack;
+use crate::rl::collect::{CollectConfig, accept_td3_spelling};
 use crate::rl::td3::{Td3, Td3Config};
 use crate::sim::VecEnv;
 use crate::sim::robot::RobotParams;
@@ -48,7 +49,7 @@ use crate::vae::{GridEncoder, GridKind, TrainedVae};
 /// Embedded defaults of the run sections.
 pub const TRAIN_TOML: &str = include_str!("../configs/train.toml");
 /// Top-level keys that belong to the run rather than to the simulator.
-const RUN_KEYS: [&str; 6] = ["agent", "td3", "train", "flat", "hrl", "schedule"];
+const RUN_KEYS: [&str; 7] = ["agent", "td3", "collect", "train", "flat", "hrl", "schedule"];
 
 /// The run folder's policy file and checkpoint.
 pub const POLICY_FILE: &str = "policy.bpk";
@@ -88,6 +89,8 @@ pub enum AgentKind {
 pub struct RunSections {
     pub agent: AgentKind,
     pub td3: Td3Config,
+    /// The flat agent's experience gathering (the hierarchy's layers set their own).
+    pub collect: CollectConfig,
     pub train: TrainSettings,
     pub flat: FlatSettings,
     pub hrl: HrlSettings,
@@ -159,14 +162,14 @@ pub struct FlatSettings {
     /// Those returns are cut to this range, m.
     #[serde(default = "crate::agent::default_lidar_range")]
     pub lidar_range: f32,
-    /// Gradient updates per vectorised step on top of `td3.updates_per_step` per transition,
+    /// Gradient updates per vectorised step on top of `collect.updates_per_step` per transition,
     /// whatever the number of envs (FastTD3's recipe for many envs); 0 (the committed runs)
     /// for none.
     #[serde(default)]
     pub updates_per_vec_step: usize,
     /// Beyond the paper: each env draws its own exploration noise std uniformly in
     /// `[low, high]` at the start of each episode ([`crate::rl::noise::EnvNoise`]); leave out
-    /// (the committed runs) for `td3.exploration_noise` in every env.
+    /// (the committed runs) for `collect.exploration_noise` in every env.
     #[serde(default)]
     pub exploration_noise_range: Option<[f32; 2]>,
 }
@@ -232,6 +235,7 @@ impl RunConfig {
         let user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
         let (mut run, sim): (toml::Table, toml::Table) = user.into_iter().partition(|(k, _)| RUN_KEYS.contains(&k.as_str()));
         accept_flat_l3_spelling(&mut run);
+        accept_td3_spelling(&mut run);
         let sim = Config::from_toml_str(&toml::to_string(&sim)?, origin)?;
         let run: RunSections = parse_over_defaults(TRAIN_TOML, &toml::to_string(&run)?, origin)?;
         let cfg = Self { sim, run };
@@ -241,6 +245,7 @@ impl RunConfig {
 
     pub fn validate(&self) -> Result<()> {
         self.run.td3.validate()?;
+        self.run.collect.validate()?;
         self.run.hrl.validate()?;
         let (t, s) = (&self.run.train, &self.run.schedule);
         anyhow::ensure!(t.envs > 0, "field `train.envs` must be >= 1");
@@ -254,11 +259,26 @@ impl RunConfig {
         crate::rl::noise::EnvNoise::validate_range(self.run.flat.exploration_noise_range, "flat.exploration_noise_range")
     }
 
-    /// Every field, as one TOML file that [`RunConfig::load`] reads back.
+    /// Every field the run's agent reads, as one TOML file that [`RunConfig::load`] reads back:
+    /// a hierarchy's has no `[flat]`, no `[collect]` and no `td3.hidden` (its layers set their
+    /// own), a flat agent's no `[hrl]`; loading fills those from the defaults, unread.
     pub fn to_toml(&self) -> Result<String> {
         let mut table = toml::Table::try_from(&self.sim)?;
-        table.extend(toml::Table::try_from(&self.run)?);
-        Ok(format!("# Resolved run config: every field, as this run used it.\n{}", toml::to_string(&table)?))
+        let mut run = toml::Table::try_from(&self.run)?;
+        match self.run.agent {
+            AgentKind::Hrl => {
+                run.remove("flat");
+                run.remove("collect");
+                if let Some(toml::Value::Table(td3)) = run.get_mut("td3") {
+                    td3.remove("hidden");
+                }
+            }
+            AgentKind::Flat => {
+                run.remove("hrl");
+            }
+        }
+        table.extend(run);
+        Ok(format!("# Resolved run config: every field this run's agent read, as it used it.\n{}", toml::to_string(&table)?))
     }
 
     /// The frozen encoder of `kind`'s grid in `bytes` (a weights file's), checked to read the

@@ -13,8 +13,8 @@ use hrlnav::rl::train::{TaskConfig, Trainer};
 fn small() -> TaskConfig {
     let mut cfg = TaskConfig::load_pendulum(None).unwrap();
     cfg.td3.hidden = vec![32, 32];
-    cfg.td3.learning_starts = 100;
-    cfg.td3.buffer_size = 300;
+    cfg.collect.learning_starts = 100;
+    cfg.collect.buffer_size = 300;
     cfg.td3.batch_size = 64;
     cfg.train.envs = 4;
     cfg

@@ -65,7 +65,15 @@ fn every_committed_run_config_loads_and_its_features_fit_its_policy() {
         // What a run saves of it reads back as the same agent.
         let again = RunConfig::from_toml_str(&cfg.to_toml().unwrap(), "saved").unwrap();
         assert_eq!(again.run.hrl.layouts(1, 1, 8), cfg.run.hrl.layouts(1, 1, 8), "{}", path.display());
-        assert_eq!((again.run.flat, again.run.agent), (cfg.run.flat.clone(), cfg.run.agent), "{}", path.display());
+        assert_eq!(again.run.agent, cfg.run.agent, "{}", path.display());
+        match cfg.run.agent {
+            AgentKind::Flat => assert_eq!((&again.run.flat, &again.run.collect, &again.run.td3), (&cfg.run.flat, &cfg.run.collect, &cfg.run.td3)),
+            AgentKind::Hrl => {
+                assert_eq!(again.run.hrl, cfg.run.hrl, "{}", path.display());
+                let learners = |c: &RunConfig| c.run.hrl.learners().map(|l| l.td3(&c.run.td3));
+                assert_eq!(learners(&again), learners(&cfg), "{}", path.display());
+            }
+        }
         // Fig. 4's runs keep their curves, not their weights (.gitignore): only their config is checked.
         if dir.starts_with(root().join("results/fig4")) {
             continue;
@@ -197,4 +205,23 @@ fn l3s_flat_spelling_reads_as_its_grouped_one() {
         let err = RunConfig::from_toml_str(&format!("agent = \"hrl\"\n{text}"), "cfg.toml").unwrap_err().to_string();
         assert!(err.contains("cfg.toml") && err.contains(field), "{err}");
     }
+}
+
+/// A run's `config.toml` holds only what its agent reads: a hierarchy's no `[flat]`, no
+/// `[collect]` and no `td3.hidden` (its layers set their own widths), a flat agent's no
+/// `[hrl]`; and `[td3]`'s collection fields, as runs from before `[collect]` spell them, read
+/// as `[collect]`.
+#[test]
+fn a_runs_config_holds_only_what_its_agent_reads() {
+    let hrl = RunConfig::from_toml_str("agent = \"hrl\"\n", "hrl").unwrap().to_toml().unwrap();
+    let table: toml::Table = hrl.parse().unwrap();
+    assert!(!table.contains_key("flat") && !table.contains_key("collect") && table.contains_key("hrl"), "{hrl}");
+    assert!(!table["td3"].as_table().unwrap().contains_key("hidden") && table["td3"].as_table().unwrap().contains_key("gamma"));
+    let flat = RunConfig::from_toml_str("agent = \"flat\"\n", "flat").unwrap().to_toml().unwrap();
+    let table: toml::Table = flat.parse().unwrap();
+    assert!(!table.contains_key("hrl") && table.contains_key("collect") && table.contains_key("flat"), "{flat}");
+    let old = RunConfig::from_toml_str("agent = \"flat\"\n[td3]\nhidden = [64]\nlearning_starts = 123\nexploration_noise = 0.3\n", "old").unwrap();
+    assert_eq!((old.run.collect.learning_starts, old.run.collect.exploration_noise, old.run.td3.hidden.clone()), (123, 0.3, vec![64]));
+    let err = RunConfig::from_toml_str("agent = \"flat\"\n[collect]\nbuffer_size = 0\n", "bad.toml").unwrap_err().to_string();
+    assert!(err.contains("bad.toml") && err.contains("collect.buffer_size"), "{err}");
 }

@@ -11,7 +11,7 @@ use hrlnav::rl::train::{TaskConfig, Trainer};
 fn short_pendulum() -> TaskConfig {
     let mut cfg = TaskConfig::load_pendulum(None).unwrap();
     cfg.td3.hidden = vec![64, 64];
-    cfg.td3.learning_starts = 1000;
+    cfg.collect.learning_starts = 1000;
     cfg
 }
 
@@ -53,7 +53,7 @@ fn terminated_stops_bootstrapping_and_truncated_does_not() {
 #[test]
 fn a_seed_fixes_the_whole_run() {
     let mut cfg = short_pendulum();
-    cfg.td3.learning_starts = 100;
+    cfg.collect.learning_starts = 100;
     cfg.train.envs = 3;
     let run = |seed| {
         let mut t = Trainer::new(cfg.clone(), seed, &Device::flex()).unwrap();

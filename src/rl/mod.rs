@@ -1,10 +1,11 @@
 //! Reinforcement learning: TD3 over Burn ([`td3`], with what stands before its networks in
-//! [`front`] and its losses in [`losses`]), its replay buffer ([`replay`]), the stacked MLPs it
+//! [`front`] and its losses in [`losses`]), its replay buffer ([`replay`]) and how experience is gathered for it ([`collect`]), the stacked MLPs it
 //! is built from ([`mlp`]), exploration noise ([`noise`]), the seeds of a run's random streams
 //! ([`seeds`]), Pendulum as a task with a known answer ([`pendulum`]), the training loop
 //! ([`train`]) and the entries checkpoints are made of ([`checkpoint`]).
 
 pub mod checkpoint;
+pub mod collect;
 pub mod front;
 pub mod losses;
 pub mod mlp;

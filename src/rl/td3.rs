@@ -43,8 +43,9 @@ use super::mlp::MlpStack;
 use super::replay::ReplayBuffer;
 use crate::vae::EncoderNet;
 
-/// TD3 hyperparameters. Defaults are Fujimoto et al.'s (the paper's reference code), with
-/// Adam's ε from PyTorch.
+/// TD3's hyperparameters, what [`Td3::update`] reads (how experience is gathered is
+/// [`CollectConfig`](super::collect::CollectConfig)'s). Defaults are Fujimoto et al.'s (the
+/// paper's reference code), with Adam's ε from PyTorch.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Td3Config {
@@ -60,19 +61,8 @@ pub struct Td3Config {
     pub tau: f32,
     /// Transitions per gradient update. Default `256`.
     pub batch_size: usize,
-    /// Replay buffer capacity, transitions. Default `1_000_000`.
-    pub buffer_size: usize,
-    /// Env transitions collected with uniformly random actions before the first update.
-    /// Default `25_000`.
-    pub learning_starts: usize,
-    /// Gradient updates per collected env transition once learning has started (SB3's
-    /// `gradient_steps / train_freq`). Default `1`.
-    pub updates_per_step: usize,
     /// Critic updates per actor update and target-network update. Default `2`.
     pub policy_delay: usize,
-    /// Std of the Gaussian exploration noise, as a fraction of each action dimension's
-    /// half-range. Default `0.1`.
-    pub exploration_noise: f32,
     /// Std of the target policy smoothing noise, fraction of the half-range. Default `0.2`.
     pub target_noise: f32,
     /// Clip of the target policy smoothing noise, fraction of the half-range. Default `0.5`.
@@ -88,11 +78,7 @@ impl Default for Td3Config {
             gamma: 0.99,
             tau: 0.005,
             batch_size: 256,
-            buffer_size: 1_000_000,
-            learning_starts: 25_000,
-            updates_per_step: 1,
             policy_delay: 2,
-            exploration_noise: 0.1,
             target_noise: 0.2,
             target_noise_clip: 0.5,
         }
@@ -109,9 +95,7 @@ impl Td3Config {
         ensure((0.0..=1.0).contains(&self.gamma), "field `td3.gamma` must be in [0, 1]")?;
         ensure(self.tau > 0.0 && self.tau <= 1.0, "field `td3.tau` must be in (0, 1]")?;
         ensure(self.batch_size > 0, "field `td3.batch_size` must be >= 1")?;
-        ensure(self.buffer_size > 0, "field `td3.buffer_size` must be >= 1")?;
         ensure(self.policy_delay > 0, "field `td3.policy_delay` must be >= 1")?;
-        ensure(self.exploration_noise >= 0.0, "field `td3.exploration_noise` must be >= 0")?;
         ensure(self.target_noise >= 0.0, "field `td3.target_noise` must be >= 0")?;
         ensure(self.target_noise_clip >= 0.0, "field `td3.target_noise_clip` must be >= 0")
     }

@@ -29,6 +29,7 @@ use rand_pcg::Pcg64Mcg;
 use serde::{Deserialize, Serialize};
 
 use super::ActionBounds;
+use super::collect::{CollectConfig, accept_td3_spelling};
 use super::noise::explore;
 use super::pendulum::{self, Pendulum};
 use super::replay::ReplayBuffer;
@@ -47,6 +48,7 @@ pub const FORMAT: &str = "hrlnav-td3-checkpoint/1";
 #[serde(deny_unknown_fields)]
 pub struct TaskConfig {
     pub td3: Td3Config,
+    pub collect: CollectConfig,
     pub train: TrainConfig,
 }
 
@@ -64,14 +66,28 @@ pub struct TrainConfig {
 impl TaskConfig {
     /// The Pendulum defaults, overridden by the TOML file at `path` when given.
     pub fn load_pendulum(path: Option<&Path>) -> Result<Self> {
-        let cfg: Self = crate::config::load_over_defaults(PENDULUM_TOML, path)?;
         let origin = path.map_or("<embedded defaults>".into(), |p| p.display().to_string());
+        let text = match path {
+            Some(p) => std::fs::read_to_string(p).with_context(|| format!("cannot read config file {}", p.display()))?,
+            None => String::new(),
+        };
+        let mut user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
+        accept_td3_spelling(&mut user);
+        let cfg: Self = crate::config::parse_over_defaults(PENDULUM_TOML, &toml::to_string(&user)?, &origin)?;
         cfg.validate().map_err(|e| anyhow::anyhow!("{origin}: {e}"))?;
         Ok(cfg)
     }
 
+    /// The config a checkpoint saved (JSON), in either spelling ([`accept_td3_spelling`]).
+    fn from_saved(json: &str) -> Result<Self> {
+        let mut table = toml::Table::try_from(serde_json::from_str::<serde_json::Value>(json)?)?;
+        accept_td3_spelling(&mut table);
+        Ok(table.try_into()?)
+    }
+
     pub fn validate(&self) -> Result<()> {
         self.td3.validate()?;
+        self.collect.validate()?;
         anyhow::ensure!(self.train.envs > 0, "field `train.envs` must be >= 1");
         anyhow::ensure!(self.train.eval_episodes > 0, "field `train.eval_episodes` must be >= 1");
         Ok(())
@@ -111,7 +127,7 @@ impl Trainer {
         let agent = Td3::new(cfg.td3.clone(), pendulum::OBS_DIM, pendulum::ACT_DIM, device, seeds::stream(seed, LEARNER));
         Ok(Self {
             env: Pendulum::new(cfg.train.envs, seed),
-            replay: ReplayBuffer::new(cfg.td3.buffer_size, pendulum::OBS_DIM, pendulum::ACT_DIM),
+            replay: ReplayBuffer::new(cfg.collect.buffer_size, pendulum::OBS_DIM, pendulum::ACT_DIM),
             agent,
             rng: Pcg64Mcg::seed_from_u64(seeds::stream(seed, EXPLORATION)),
             steps: 0,
@@ -144,7 +160,7 @@ impl Trainer {
 
     /// Collects and learns until at least `until` env transitions are collected.
     pub fn train(&mut self, until: u64) {
-        let cfg = &self.cfg.td3;
+        let cfg = &self.cfg.collect;
         let (n, a) = (self.env.len(), pendulum::ACT_DIM);
         let mut actions = vec![0.0f32; n * a];
         let mut torques = vec![0.0f32; n * a];
@@ -224,7 +240,7 @@ impl Trainer {
         let raw = std::fs::read(path).context("cannot read the file")?;
         let reader = read_burnpack(raw, FORMAT)?;
         let meta = |key: &str| reader.metadata().get(key).with_context(|| format!("no `{key}` entry"));
-        let cfg: TaskConfig = serde_json::from_str(meta("config")?).context("invalid `config` entry")?;
+        let cfg: TaskConfig = TaskConfig::from_saved(meta("config")?).context("invalid `config` entry")?;
         let state: State = serde_json::from_str(meta("state")?).context("invalid `state` entry")?;
         let mut trainer = Self::new(cfg, state.seed, device)?;
         trainer.agent.restore(&reader, "", state.updates, state.agent_rng)?;

@@ -1,7 +1,7 @@
 //! [`FlatTrainer`]: TD3 for the flat agent on N parallel envs, top to bottom.
 //!
 //! Each vec step: the far grids of all N envs go through the frozen encoder once, the actor
-//! acts for all of them (uniformly random actions before `td3.learning_starts` transitions,
+//! acts for all of them (uniformly random actions before `collect.learning_starts` transitions,
 //! then with Gaussian exploration noise), the simulator steps and autoresets, and the N
 //! transitions enter replay with the latents, never the grids. A finished env's transition
 //! ends in its final observation (encoded separately); `terminated` (target or collision)
@@ -96,12 +96,12 @@ impl FlatTrainer {
         }
         let curriculum = Curriculum::new(&cfg.run.schedule);
         let mut trainer = Self {
-            replay: ReplayBuffer::new(cfg.run.td3.buffer_size, obs_dim, ACT_DIM),
+            replay: ReplayBuffer::new(cfg.run.collect.buffer_size, obs_dim, ACT_DIM),
             bounds: action_bounds(env.robot()),
             observer,
             shield: cfg.run.filter(None).agent_shield(&cfg.sim)?,
             rng: Pcg64Mcg::seed_from_u64(seeds::stream(t.seed, EXPLORATION)),
-            noise: EnvNoise::new(t.envs, cfg.run.td3.exploration_noise, cfg.run.flat.exploration_noise_range),
+            noise: EnvNoise::new(t.envs, cfg.run.collect.exploration_noise, cfg.run.flat.exploration_noise_range),
             steps: 0,
             episodes: 0,
             curriculum,
@@ -139,9 +139,9 @@ impl FlatTrainer {
     /// One vec step and its updates.
     fn vec_step(&mut self) -> Result<()> {
         let n = self.env.len();
-        let td3 = &self.cfg.run.td3;
+        let collect = &self.cfg.run.collect;
         let mut normalized = vec![0.0f32; n * ACT_DIM];
-        let warm_up = self.steps < td3.learning_starts as u64;
+        let warm_up = self.steps < collect.learning_starts as u64;
         if !warm_up {
             self.agent.act(&self.obs, &mut normalized);
         }
@@ -193,9 +193,9 @@ impl FlatTrainer {
         }
         self.steps += n as u64;
         self.window.steps += n as u64;
-        if self.steps >= td3.learning_starts as u64 {
+        if self.steps >= collect.learning_starts as u64 {
             let t_learn = Instant::now();
-            for _ in 0..n * td3.updates_per_step + self.cfg.run.flat.updates_per_vec_step {
+            for _ in 0..n * collect.updates_per_step + self.cfg.run.flat.updates_per_vec_step {
                 self.window.losses.push(self.agent.update(&self.replay));
                 self.window.updates += 1;
             }

@@ -168,15 +168,12 @@ pub struct LayerSettings {
 }
 
 impl LayerSettings {
-    /// The layer's TD3 config: the run's `[td3]` with this layer's widths, warm-up, buffer
-    /// and exploration noise.
+    /// The layer's TD3 config: the run's `[td3]` with this layer's widths, and its batch size
+    /// and discount where it sets them.
     pub fn td3(&self, common: &Td3Config) -> Td3Config {
         Td3Config {
             hidden: self.hidden.clone(),
-            learning_starts: self.learning_starts,
             batch_size: self.batch_size.unwrap_or(common.batch_size),
-            buffer_size: self.buffer_size,
-            exploration_noise: self.exploration_noise,
             gamma: self.gamma.unwrap_or(common.gamma),
             ..common.clone()
         }
