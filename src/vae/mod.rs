@@ -10,6 +10,7 @@
 //! reconstruction quality ([`Quality`]).
 
 pub mod command;
+mod conv;
 pub mod data;
 pub mod packed;
 pub mod train;
@@ -529,17 +530,20 @@ impl TrainedVae {
 }
 
 /// A frozen encoder for the agents: grids in host memory → `μ` in host memory, in batch, on
-/// any device (flex or wgpu).
+/// any device (flex or wgpu). On the flex device it encodes with [`conv::CpuEncoder`], whose
+/// latents are within 1e-4 of Burn's (`tests/fast_encoder.rs`) at several times the speed.
 pub struct GridEncoder {
     pub grid: GridKind,
     pub config: VaeConfig,
     vae: Vae,
     device: Device,
+    cpu: Option<conv::CpuEncoder>,
 }
 
 impl GridEncoder {
     pub fn new(trained: TrainedVae, device: &Device) -> Self {
-        Self { grid: trained.grid, config: trained.config, vae: trained.vae, device: device.clone() }
+        let cpu = (*device == Device::flex()).then(|| conv::CpuEncoder::new(&trained.vae.encoder, &trained.vae.mu, &trained.config));
+        Self { grid: trained.grid, config: trained.config, vae: trained.vae, device: device.clone(), cpu }
     }
 
     /// The shipped encoder of `kind` on `device`.
@@ -556,15 +560,24 @@ impl GridEncoder {
         let s = self.config.size;
         let n = grids.len() / (GRID_CHANNELS * s * s);
         assert_eq!(grids.len(), n * GRID_CHANNELS * s * s, "grids are [N, 2, {s}, {s}]");
+        if let Some(cpu) = &self.cpu {
+            return cpu.encode(grids);
+        }
         self.latents(Tensor::<4>::from_data(TensorData::new(grids.to_vec(), [n, GRID_CHANNELS, s, s]), &self.device))
     }
 
     /// The same on a tensor already on this encoder's device (e.g. the GPU sensor's grids).
-    /// A single grid goes through as a batch of two copies: flex's matmul takes another
-    /// kernel for one row, whose latent differs in the last bits, and a row's latent must
-    /// not depend on the rows encoded beside it (the hierarchy's trainer reuses latents
-    /// across batches, `Hierarchy::act`).
+    /// A row's latent must not depend on the rows encoded beside it (the hierarchy's trainer
+    /// reuses latents across batches, `Hierarchy::act`): the flex device's fast path gives
+    /// that by construction; elsewhere a single grid goes through as a batch of two copies,
+    /// since flex's matmul takes another kernel for one row, whose latent differs in the last
+    /// bits.
     pub fn encode_tensor(&self, grids: Tensor<4>) -> Tensor<2> {
+        if let Some(cpu) = &self.cpu {
+            let n = grids.dims()[0];
+            let latents = cpu.encode(&grids.into_data().try_into_vec::<f32>().expect("f32 grids"));
+            return Tensor::from_data(TensorData::new(latents, [n, self.config.latent]), &self.device);
+        }
         if grids.dims()[0] == 1 {
             return self.vae.encode(Tensor::cat(vec![grids.clone(), grids], 0)).narrow(0, 0, 1);
         }
@@ -617,6 +630,9 @@ impl GridEncoder {
 
     /// The latents of grids on this encoder's device, read back.
     fn latents(&self, grids: Tensor<4>) -> Vec<f32> {
+        if let Some(cpu) = &self.cpu {
+            return cpu.encode(&grids.into_data().try_into_vec::<f32>().expect("f32 grids"));
+        }
         self.encode_tensor(grids).into_data().try_into_vec::<f32>().expect("f32 latents")
     }
 }
