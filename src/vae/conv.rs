@@ -28,8 +28,13 @@ use rayon::prelude::*;
 use super::VaeConfig;
 use crate::sim::sensor::GRID_CHANNELS;
 
-/// Grids per head product, and per unit of parallel work.
+/// Grids per unit of parallel work, and per head product.
 const BLOCK: usize = 8;
+
+/// Rows a layer's product should have at least: below, gemm's fixed cost per call and its
+/// partly filled tiles dominate (a 64 × 256 × 32 product runs at half the speed of a
+/// 512 × 256 × 32 one). A layer with smaller maps multiplies several grids' rows at once.
+const MIN_ROWS: usize = 512;
 
 /// One stride-2 convolution with its ReLU.
 struct Conv {
@@ -39,7 +44,15 @@ struct Conv {
     pad: usize,
     /// Input side in cells, without the border.
     side: usize,
-    /// `[(ky, kx, ci), co]`
+    /// Adjacent output cells of a row per im2col row: 2 when `cout` is under the 16 lanes
+    /// of a vector, so that the product has `2 · cout` columns (gemm's column tiles are 6
+    /// wide: 8 columns leave a 2-wide tile that is bound by loads). The weights then hold
+    /// zeros where a cell's kernel does not reach, which leave each sum exactly as it is.
+    span: usize,
+    /// Grids per product, a power of two dividing [`BLOCK`].
+    group: usize,
+    /// `[(ky, kx, ci), (j, co)]`, `kx` over the `kernel + 2 · (span - 1)` input columns the
+    /// `span` cells `j` read.
     weight: Vec<f32>,
     /// `[co]`
     bias: Vec<f32>,
@@ -47,21 +60,31 @@ struct Conv {
 
 impl Conv {
     fn new(conv: &Conv2d, side: usize, cfg: &VaeConfig) -> Self {
-        let [cout, cin, kh, kw] = conv.weight.val().dims();
-        assert!(kh == cfg.kernel && kw == cfg.kernel && conv.stride == [2, 2], "the encoder's convolutions are stride-2 {0}×{0}", cfg.kernel);
+        let [cout, cin, k, kw] = conv.weight.val().dims();
+        assert!(k == cfg.kernel && kw == k && conv.stride == [2, 2], "the encoder's convolutions are stride-2 {0}×{0}", cfg.kernel);
+        let out_side = side / 2;
+        let span = if cout < 16 && out_side.is_multiple_of(2) { 2 } else { 1 };
+        let cells = out_side * out_side;
+        let group = MIN_ROWS.div_ceil(cells).next_power_of_two().min(BLOCK);
         let burn = floats(conv.weight.val());
-        let k2 = kh * kw;
-        // Burn's `[co, ci, ky, kx]` → `[(ky, kx, ci), co]`.
-        let mut weight = vec![0.0; burn.len()];
-        for co in 0..cout {
-            for ci in 0..cin {
-                for s in 0..k2 {
-                    weight[(s * cin + ci) * cout + co] = burn[(co * cin + ci) * k2 + s];
+        let width = k + 2 * (span - 1);
+        // Burn's `[co, ci, ky, kx]` → `[(ky, kx + 2j, ci), (j, co)]`.
+        let mut weight = vec![0.0; k * width * cin * span * cout];
+        for j in 0..span {
+            for co in 0..cout {
+                for ci in 0..cin {
+                    for ky in 0..k {
+                        for kx in 0..k {
+                            weight[((ky * width + kx + 2 * j) * cin + ci) * span * cout + j * cout + co] = burn[((co * cin + ci) * k + ky) * k + kx];
+                        }
+                    }
                 }
             }
         }
         let bias = conv.bias.as_ref().map_or(vec![0.0; cout], |b| floats(b.val()));
-        Self { cin, cout, kernel: kh, pad: (kh - 2) / 2, side, weight, bias }
+        let conv = Self { cin, cout, kernel: k, pad: (k - 2) / 2, side, span, group, weight, bias };
+        assert_eq!(conv.out_side(), out_side, "a stride-2 convolution halves the map");
+        conv
     }
 
     /// Side of the input with its border.
@@ -73,32 +96,46 @@ impl Conv {
         (self.padded() - self.kernel) / 2 + 1
     }
 
-    /// Columns of the im2col matrix.
-    fn depth(&self) -> usize {
-        self.kernel * self.kernel * self.cin
+    fn cells(&self) -> usize {
+        self.out_side() * self.out_side()
     }
 
-    /// `input: [P, P, cin]` (bordered) → `col: [out², depth]`.
+    /// Floats of one im2col row: `kernel` runs of the spanned input columns.
+    fn depth(&self) -> usize {
+        self.kernel * self.run()
+    }
+
+    /// Floats of one input row segment of an im2col row.
+    fn run(&self) -> usize {
+        (self.kernel + 2 * (self.span - 1)) * self.cin
+    }
+
+    /// `input: [P, P, cin]` (bordered) → `col: [cells / span, depth]`.
     fn im2col(&self, input: &[f32], col: &mut [f32]) {
-        let (o, p, run) = (self.out_side(), self.padded(), self.kernel * self.cin);
-        for (cell, row) in col.chunks_exact_mut(self.depth()).enumerate() {
-            let (oy, ox) = (cell / o, cell % o);
-            for (ky, dst) in row.chunks_exact_mut(run).enumerate() {
-                let src = ((2 * oy + ky) * p + 2 * ox) * self.cin;
-                dst.copy_from_slice(&input[src..src + run]);
+        let (o, p, run) = (self.out_side(), self.padded(), self.run());
+        let mut rows = col.chunks_exact_mut(self.depth());
+        for oy in 0..o {
+            for ox in (0..o).step_by(self.span) {
+                let row = rows.next().expect("one im2col row per span of cells");
+                for (ky, dst) in row.chunks_exact_mut(run).enumerate() {
+                    let src = ((2 * oy + ky) * p + 2 * ox) * self.cin;
+                    copy(dst, &input[src..src + run]);
+                }
             }
         }
     }
 
-    /// `relu(product + bias)` of one grid's `[cells, cout]` into its slot: cell `(oy, ox)`
-    /// at `offset + oy · row_stride + ox · cout` (the bordered input of the next layer, or
-    /// the features row).
+    /// `relu(product + bias)` of one grid's `[cells, cout]` into its slot: output row `oy`
+    /// (`side · cout` floats) at `offset + oy · row_stride` (the bordered input of the next
+    /// layer, or the features row).
     fn store(&self, product: &[f32], slot: &mut [f32], offset: usize, row_stride: usize) {
-        let o = self.out_side();
-        for (cell, values) in product.chunks_exact(self.cout).enumerate() {
-            let at = offset + (cell / o) * row_stride + (cell % o) * self.cout;
-            for ((dst, &v), &b) in slot[at..at + self.cout].iter_mut().zip(values).zip(&self.bias) {
-                *dst = (v + b).max(0.0);
+        let width = self.out_side() * self.cout;
+        for (oy, values) in product.chunks_exact(width).enumerate() {
+            let at = offset + oy * row_stride;
+            for (dst, cell) in slot[at..at + width].chunks_exact_mut(self.cout).zip(values.chunks_exact(self.cout)) {
+                for ((d, &v), &b) in dst.iter_mut().zip(cell).zip(&self.bias) {
+                    *d = (v + b).max(0.0);
+                }
             }
         }
     }
@@ -124,18 +161,12 @@ pub(crate) struct CpuEncoder {
     /// Grid side in cells.
     size: usize,
     convs: Vec<Conv>,
-    /// Layers `..per_grid` run one grid at a time; the later ones, whose maps have fewer cells
-    /// than a matrix-product tile has rows, run over a whole block of grids at once.
-    per_grid: usize,
     /// `[(y, x, c), z]`
     head: Vec<f32>,
     /// `[z]`
     head_bias: Vec<f32>,
     latent: usize,
 }
-
-/// Rows of gemm's AVX-512 f32 tile: a map of fewer cells would leave most of it empty.
-const TILE_ROWS: usize = 64;
 
 impl CpuEncoder {
     pub(crate) fn new(convs: &[Conv2d], mu: &Linear, cfg: &VaeConfig) -> Self {
@@ -149,7 +180,7 @@ impl CpuEncoder {
             })
             .collect();
         assert_eq!(convs[0].cin, GRID_CHANNELS, "the first convolution reads the grid's channels");
-        let per_grid = convs.iter().take_while(|c| c.out_side().pow(2) >= TILE_ROWS).count();
+        assert!(convs.windows(2).all(|w| w[0].group <= w[1].group), "maps shrink layer by layer");
         let channels = convs.last().expect("an encoder has convolutions").cout;
         let [flat, latent] = mu.weight.val().dims();
         assert_eq!(flat, channels * side * side, "the μ head reads the last feature map");
@@ -163,7 +194,7 @@ impl CpuEncoder {
             }
         }
         let head_bias = mu.bias.as_ref().map_or(vec![0.0; latent], |b| floats(b.val()));
-        Self { size: cfg.size, convs, per_grid, head, head_bias, latent }
+        Self { size: cfg.size, convs, head, head_bias, latent }
     }
 
     /// Floats of one grid `[2, S, S]`.
@@ -187,9 +218,10 @@ impl CpuEncoder {
         }
     }
 
-    /// How many grids the input buffer of layer `l` holds.
-    fn slot_count(&self, l: usize) -> usize {
-        if l < self.per_grid { 1 } else { BLOCK }
+    /// Grids per product of layer `l`, and slots of its input buffer; `l` = the number of
+    /// layers: the head's.
+    fn group(&self, l: usize) -> usize {
+        self.convs.get(l).map_or(BLOCK, |c| c.group)
     }
 
     /// `grids: [N, 2, S, S]` flat → `μ: [N, z]` flat, blocks of grids in parallel.
@@ -204,21 +236,23 @@ impl CpuEncoder {
         latents
     }
 
-    /// Up to [`BLOCK`] grids → their latents. The block-wide products always run over
-    /// [`BLOCK`] rows of grids; the rows of missing grids hold whatever an earlier block left,
-    /// and a product's row depends on its own input row only.
+    /// Up to [`BLOCK`] grids → their latents. Grid `g` goes through each layer as soon as the
+    /// layer's group of grids is complete. Every product runs over a full group, missing grids
+    /// included: their rows hold whatever an earlier block left, and a product's row depends
+    /// on its own input row only.
     fn encode_block(&self, grids: &[f32], latents: &mut [f32], s: &mut Scratch) {
-        for (g, grid) in grids.chunks_exact(self.grid_floats()).enumerate() {
-            let slot = if self.per_grid == 0 { g } else { 0 };
-            let floats = self.slots(0).floats();
-            self.load(grid, &mut s.inputs[0][slot * floats..(slot + 1) * floats]);
-            for l in 0..self.per_grid {
-                let at = if l + 1 < self.per_grid { 0 } else { g };
-                self.layer(l, 1, at, s);
+        let (floats, count) = (self.slots(0).floats(), grids.len() / self.grid_floats());
+        for g in 0..BLOCK {
+            if let Some(grid) = grids.chunks_exact(self.grid_floats()).nth(g) {
+                let slot = g % self.group(0);
+                self.load(grid, &mut s.inputs[0][slot * floats..(slot + 1) * floats]);
             }
-        }
-        for l in self.per_grid..self.convs.len() {
-            self.layer(l, BLOCK, 0, s);
+            for l in 0..self.convs.len() {
+                let group = self.group(l);
+                if (g + 1).is_multiple_of(group) && g + 1 - group < count {
+                    self.layer(l, (g + 1 - group) % self.group(l + 1), s);
+                }
+            }
         }
         let z = self.latent;
         matmul(&mut s.head_out, &s.inputs[self.convs.len()], &self.head, BLOCK, self.flat(), z);
@@ -233,28 +267,29 @@ impl CpuEncoder {
     fn load(&self, grid: &[f32], input: &mut [f32]) {
         let (first, s) = (&self.convs[0], self.size);
         let (p, pad) = (first.padded(), first.pad);
-        for c in 0..GRID_CHANNELS {
-            for y in 0..s {
-                for x in 0..s {
-                    input[((y + pad) * p + x + pad) * GRID_CHANNELS + c] = grid[(c * s + y) * s + x];
+        for y in 0..s {
+            let at = ((y + pad) * p + pad) * GRID_CHANNELS;
+            for (x, cell) in input[at..at + s * GRID_CHANNELS].chunks_exact_mut(GRID_CHANNELS).enumerate() {
+                for (c, v) in cell.iter_mut().enumerate() {
+                    *v = grid[(c * s + y) * s + x];
                 }
             }
         }
     }
 
-    /// Layer `l` over the `count` grids in its input slots `0..count`, into the next buffer's
-    /// slots `at..at + count`, as one matrix product.
-    fn layer(&self, l: usize, count: usize, at: usize, s: &mut Scratch) {
+    /// Layer `l` over the grids in all its input slots, as one product, into the next
+    /// buffer's slots from `at` on.
+    fn layer(&self, l: usize, at: usize, s: &mut Scratch) {
         let conv = &self.convs[l];
-        let (cells, depth) = (conv.out_side().pow(2), conv.depth());
+        let (rows, depth) = (conv.group * conv.cells() / conv.span, conv.depth());
         let (input, next) = (self.slots(l), self.slots(l + 1));
-        let (col, product) = (&mut s.col[..count * cells * depth], &mut s.product[..count * cells * conv.cout]);
-        for (g, rows) in col.chunks_exact_mut(cells * depth).enumerate() {
-            conv.im2col(&s.inputs[l][g * input.floats()..(g + 1) * input.floats()], rows);
+        let (col, product) = (&mut s.col[..rows * depth], &mut s.product[..conv.group * conv.cells() * conv.cout]);
+        for (g, grid_rows) in col.chunks_exact_mut(conv.cells() / conv.span * depth).enumerate() {
+            conv.im2col(&s.inputs[l][g * input.floats()..(g + 1) * input.floats()], grid_rows);
         }
-        matmul(product, col, &conv.weight, count * cells, depth, conv.cout);
+        matmul(product, col, &conv.weight, rows, depth, conv.span * conv.cout);
         let out = &mut s.inputs[l + 1];
-        for (g, values) in product.chunks_exact(cells * conv.cout).enumerate() {
+        for (g, values) in product.chunks_exact(conv.cells() * conv.cout).enumerate() {
             let slot = &mut out[(at + g) * next.floats()..(at + g + 1) * next.floats()];
             conv.store(values, slot, (next.pad * next.side + next.pad) * next.channels, next.side * next.channels);
         }
@@ -277,11 +312,11 @@ struct Scratch {
 impl Scratch {
     fn new(e: &CpuEncoder) -> Self {
         let layers = e.convs.len();
-        let rows = |l: usize| e.slot_count(l) * e.convs[l].out_side().pow(2);
+        let cells = |l: usize| e.group(l) * e.convs[l].cells();
         Self {
-            inputs: (0..=layers).map(|l| vec![0.0; e.slot_count(l) * e.slots(l).floats()]).collect(),
-            col: vec![0.0; (0..layers).map(|l| rows(l) * e.convs[l].depth()).max().unwrap_or(0)],
-            product: vec![0.0; (0..layers).map(|l| rows(l) * e.convs[l].cout).max().unwrap_or(0)],
+            inputs: (0..=layers).map(|l| vec![0.0; e.group(l) * e.slots(l).floats()]).collect(),
+            col: vec![0.0; (0..layers).map(|l| cells(l) / e.convs[l].span * e.convs[l].depth()).max().unwrap_or(0)],
+            product: vec![0.0; (0..layers).map(|l| cells(l) * e.convs[l].cout).max().unwrap_or(0)],
             head_out: vec![0.0; BLOCK * e.latent],
         }
     }
@@ -314,6 +349,20 @@ fn matmul(dst: &mut [f32], lhs: &[f32], rhs: &[f32], m: usize, k: usize, n: usiz
             false,
             gemm::Parallelism::None,
         );
+    }
+}
+
+/// `dst.copy_from_slice(src)` for the short runs of im2col (12 to 128 floats in the shipped
+/// encoders, multiples of 4), in pieces of one SSE register where a `memmove` call would cost
+/// more than the copy.
+fn copy(dst: &mut [f32], src: &[f32]) {
+    let mut d = dst.chunks_exact_mut(4);
+    let mut s = src.chunks_exact(4);
+    for (d, s) in (&mut d).zip(&mut s) {
+        d.copy_from_slice(s);
+    }
+    for (d, s) in d.into_remainder().iter_mut().zip(s.remainder()) {
+        *d = *s;
     }
 }
 
