@@ -20,6 +20,8 @@
 //! and runs on one thread, and gemm's order of summation depends on the shape alone. So a
 //! latent depends on its own grid only, as [`super::GridEncoder::encode_tensor`] promises.
 
+use std::sync::Mutex;
+
 use burn::nn::Linear;
 use burn::nn::conv::Conv2d;
 use burn::tensor::Tensor;
@@ -166,6 +168,9 @@ pub(crate) struct CpuEncoder {
     /// `[z]`
     head_bias: Vec<f32>,
     latent: usize,
+    /// Buffers of earlier calls, for the next: fresh ones (about 1 MB for the far encoder)
+    /// cost their page faults, as much as encoding a few grids.
+    spare: Mutex<Vec<Scratch>>,
 }
 
 impl CpuEncoder {
@@ -194,7 +199,7 @@ impl CpuEncoder {
             }
         }
         let head_bias = mu.bias.as_ref().map_or(vec![0.0; latent], |b| floats(b.val()));
-        Self { size: cfg.size, convs, head, head_bias, latent }
+        Self { size: cfg.size, convs, head, head_bias, latent, spare: Mutex::new(Vec::new()) }
     }
 
     /// Floats of one grid `[2, S, S]`.
@@ -232,7 +237,7 @@ impl CpuEncoder {
         latents
             .par_chunks_mut(BLOCK * self.latent)
             .zip(grids.par_chunks(BLOCK * g))
-            .for_each_init(|| Scratch::new(self), |scratch, (out, block)| self.encode_block(block, out, scratch));
+            .for_each_init(|| Lent::new(self), |lent, (out, block)| self.encode_block(block, out, &mut lent.scratch));
         latents
     }
 
@@ -296,7 +301,8 @@ impl CpuEncoder {
     }
 }
 
-/// Buffers of one block of grids.
+/// Buffers of one block of grids, reused from block to block and call to call: nothing writes
+/// a border, and a slot's stale contents only reach rows whose results are dropped.
 struct Scratch {
     /// Each layer's bordered inputs `[slots, P, P, C]`, whose borders stay zero, then the
     /// features rows `[BLOCK, flat]`.
@@ -310,6 +316,11 @@ struct Scratch {
 }
 
 impl Scratch {
+    /// No buffers: what a [`Lent`] leaves behind.
+    fn empty() -> Self {
+        Self { inputs: Vec::new(), col: Vec::new(), product: Vec::new(), head_out: Vec::new() }
+    }
+
     fn new(e: &CpuEncoder) -> Self {
         let layers = e.convs.len();
         let cells = |l: usize| e.group(l) * e.convs[l].cells();
@@ -319,6 +330,26 @@ impl Scratch {
             product: vec![0.0; (0..layers).map(|l| cells(l) * e.convs[l].cout).max().unwrap_or(0)],
             head_out: vec![0.0; BLOCK * e.latent],
         }
+    }
+}
+
+/// A [`Scratch`] taken from an encoder's spares (or made), given back when dropped.
+struct Lent<'a> {
+    encoder: &'a CpuEncoder,
+    scratch: Scratch,
+}
+
+impl<'a> Lent<'a> {
+    fn new(encoder: &'a CpuEncoder) -> Self {
+        let spare = encoder.spare.lock().unwrap_or_else(|e| e.into_inner()).pop();
+        Self { encoder, scratch: spare.unwrap_or_else(|| Scratch::new(encoder)) }
+    }
+}
+
+impl Drop for Lent<'_> {
+    fn drop(&mut self) {
+        let scratch = std::mem::replace(&mut self.scratch, Scratch::empty());
+        self.encoder.spare.lock().unwrap_or_else(|e| e.into_inner()).push(scratch);
     }
 }
 
