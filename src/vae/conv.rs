@@ -5,8 +5,8 @@
 //! output tile with the few output channels (8 to 64) as the product's rows, converts each
 //! layer's input to channels-last and its output back, and allocates per call; the shipped far
 //! encoder runs near 8 GFLOP/s there. Here every layer stays channels-last, the output cells
-//! are the product's rows and the output channels its columns, and the buffers live as long as
-//! a block of grids.
+//! are the product's rows and the output channels its columns, small maps of several grids
+//! share a product, and the buffers are kept from call to call.
 //!
 //! Layout, per grid: a layer's input is `[P, P, C]` floats, `P = side + 2·pad`, with a zero
 //! border `pad` cells wide, so that the patch of output cell `(oy, ox)` is `kernel` runs of
@@ -15,10 +15,10 @@
 //! layer's `[side/2, side/2, C']` interior. The last layer's output is the features row in
 //! `(y, x, c)` order, and the μ head's rows are Burn's `(c, y, x)` rows permuted to match.
 //!
-//! Same floats whatever the batch and the thread count: every product has a fixed shape (one
-//! grid's layer; [`BLOCK`] grids for the head, with zero rows standing in for missing grids)
-//! and runs on one thread, and gemm's order of summation depends on the shape alone. So a
-//! latent depends on its own grid only, as [`super::GridEncoder::encode_tensor`] promises.
+//! Same floats whatever the batch and the thread count: every product has a fixed shape (a
+//! layer's group of grids, [`BLOCK`] for the head; the rows of missing grids are computed and
+//! dropped) and runs on one thread, and gemm's order of summation depends on the shape alone.
+//! So a latent depends on its own grid only, as [`super::GridEncoder::encode_tensor`] promises.
 
 use std::sync::Mutex;
 
@@ -33,9 +33,9 @@ use crate::sim::sensor::GRID_CHANNELS;
 /// Grids per unit of parallel work, and per head product.
 const BLOCK: usize = 8;
 
-/// Rows a layer's product should have at least: below, gemm's fixed cost per call and its
-/// partly filled tiles dominate (a 64 × 256 × 32 product runs at half the speed of a
-/// 512 × 256 × 32 one). A layer with smaller maps multiplies several grids' rows at once.
+/// Rows a layer's product should have at least: a layer with smaller maps multiplies several
+/// grids' rows at once, so that gemm's cost per call (dispatch, packing the weights) is paid
+/// once per group.
 const MIN_ROWS: usize = 512;
 
 /// One stride-2 convolution with its ReLU.
@@ -47,8 +47,8 @@ struct Conv {
     /// Input side in cells, without the border.
     side: usize,
     /// Adjacent output cells of a row per im2col row: 2 when `cout` is under the 16 lanes
-    /// of a vector, so that the product has `2 · cout` columns (gemm's column tiles are 6
-    /// wide: 8 columns leave a 2-wide tile that is bound by loads). The weights then hold
+    /// of a vector, so that the product has `2 · cout` columns (gemm vectorises over them:
+    /// the first layers' 8 channels ran at a third of the speed of 16). The weights then hold
     /// zeros where a cell's kernel does not reach, which leave each sum exactly as it is.
     span: usize,
     /// Grids per product, a power of two dividing [`BLOCK`].
