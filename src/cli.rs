@@ -100,6 +100,11 @@ enum Command {
         /// path, SPL term).
         #[arg(long)]
         trials_csv: Option<PathBuf>,
+        /// Also sort the failed trials by kind into this folder: failures.json (counts, each
+        /// failed trial's kind) and a picture of the first trial of each kind
+        /// (src/eval/failures.rs).
+        #[arg(long)]
+        failures: Option<PathBuf>,
         /// Deploy the trained agent behind the safety filter (src/agent/shield.rs) with this
         /// margin, m, when its run trained without one.
         #[arg(long)]
@@ -365,8 +370,8 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", report.table());
             }
         }
-        Command::Eval { common, agent, run, trials, seed, envs, png, trials_csv, shield_margin, stop, json } => {
-            let req = EvalRequest { agent, sim: common.sim(), run, trials, seed, envs, png, trials_csv, shield_margin, stop, quiet: json };
+        Command::Eval { common, agent, run, trials, seed, envs, png, trials_csv, failures, shield_margin, stop, json } => {
+            let req = EvalRequest { agent, sim: common.sim(), run, trials, seed, envs, png, trials_csv, failures, shield_margin, stop, quiet: json };
             let summary = crate::eval::evaluate(&req)?;
             if json {
                 println!("{}", serde_json::to_string(&summary)?);

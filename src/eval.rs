@@ -2,26 +2,25 @@
 //! path length over a fixed number of trials, and the runner that collects them; [`render`],
 //! the same runner's episodes drawn.
 
+pub mod failures;
 pub mod render;
+mod trials;
+
+pub use trials::{RecordedEpisode, Recording, Trials, run_trials, run_trials_with};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use glam::Vec2;
 use serde::Serialize;
 
-use crate::agent::Marker;
 use crate::agent::Policy;
 use crate::agent::frontier::FrontierExplorer;
 use crate::agent::random::RandomWalker;
 use crate::config::{BackendKind, Config, WorldKind};
-use crate::render::{EpisodePicture, GridPanels, save_episode};
 use crate::run::{AgentKind, RunFolder};
-use crate::sim::sensor::Observations;
 use crate::sim::sensor::gpu::GridReadback;
-use crate::sim::{Action, Arrival, EpisodeInfo, VecEnv};
-use crate::world::World;
+use crate::sim::{Arrival, EpisodeInfo, VecEnv};
 
 /// An agent to evaluate or draw.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -176,6 +175,8 @@ pub struct EvalRequest {
     pub png: Option<PathBuf>,
     /// Write one CSV row per trial here ([`trials_csv`]).
     pub trials_csv: Option<PathBuf>,
+    /// Sort the failed trials by kind into this folder ([`failures`]).
+    pub failures: Option<PathBuf>,
     /// Deploy a trained agent behind the safety filter with this margin, m, when its run
     /// trained without one ([`crate::agent::shield::SafetyFilter`]).
     pub shield_margin: Option<f32>,
@@ -199,8 +200,19 @@ pub fn evaluate(req: &EvalRequest) -> Result<Summary> {
     let kind = d.kind;
     let policy = d.policy(&env, seed);
     let bar = if req.quiet { indicatif::ProgressBar::hidden() } else { crate::progress::bar(trials as u64, "episodes") };
-    let result = run_trials(&mut env, policy, trials, seed, || bar.inc(1))?;
+    let mut failures = req.failures.as_ref().map(|_| failures::Failures::default());
+    let recording = if failures.is_some() { Recording::Every } else { Recording::First };
+    let radius = env.robot().radius;
+    let result = run_trials_with(&mut env, policy, trials, seed, recording, |trial, recorded| {
+        bar.inc(1);
+        if let (Some(f), Some(ep)) = (failures.as_mut(), recorded) {
+            f.add(trial, ep, radius);
+        }
+    })?;
     bar.finish_and_clear();
+    if let (Some(dir), Some(f)) = (&req.failures, failures.as_mut()) {
+        f.write(dir, trials, &env)?;
+    }
     if let Some(path) = &req.png {
         result.first.save_png(&env, false, path)?;
     }
@@ -352,107 +364,4 @@ pub fn trials_csv(trials: &Trials) -> String {
         );
     }
     out
-}
-
-/// The first trial's world, trajectory and final grids, for a picture.
-#[derive(Debug, Clone)]
-pub struct RecordedEpisode {
-    pub world: World,
-    /// Robot positions after reset and after every step, world frame.
-    pub trajectory: Vec<Vec2>,
-    pub info: EpisodeInfo,
-    /// Final observation of the episode (one row).
-    pub final_obs: Observations,
-    /// The policy's goals and subgoals, world frame.
-    pub markers: Vec<Marker>,
-}
-
-impl RecordedEpisode {
-    /// Draws this episode (run in `env`), with its last grids beside the map if `grids`, into
-    /// the PNG `path`.
-    pub fn save_png(&self, env: &VecEnv, grids: bool, path: &Path) -> Result<()> {
-        let spec = env.spec();
-        let pic = EpisodePicture {
-            world: &self.world,
-            trajectory: &self.trajectory,
-            markers: &self.markers,
-            robot_radius: env.robot().radius,
-            reach_distance: env.robot().reach_distance,
-            grids: grids.then(|| GridPanels { far: (&self.final_obs.far[..], spec.far), near: (&self.final_obs.near[..], spec.near) }),
-        };
-        save_episode(&pic, path)
-    }
-}
-
-/// What [`run_trials`] returns.
-pub struct Trials {
-    /// In trial order.
-    pub episodes: Vec<EpisodeInfo>,
-    /// Per trial, [`Policy::stopped_on_success`].
-    pub stops: Vec<Option<bool>>,
-    /// Env 0's first episode.
-    pub first: RecordedEpisode,
-}
-
-/// Runs `policy` on `env` until `trials` episodes have ended and returns them in trial
-/// order (every one with its geodesic shortest path), with env 0's first episode recorded.
-/// Env `i` plays trials `i, i + N, i + 2N, …`, so short episodes do not crowd out long
-/// ones; `on_episode` is called once per counted episode (progress bars). Where the robot
-/// declares its arrival ([`VecEnv::set_arrival`]), the policy's [`Policy::stops`] end
-/// episodes.
-pub fn run_trials(env: &mut VecEnv, policy: &mut dyn Policy, trials: usize, seed: u64, mut on_episode: impl FnMut()) -> Result<Trials> {
-    let n = env.len();
-    let mut episodes: Vec<Option<EpisodeInfo>> = vec![None; trials];
-    let mut stops = vec![None; trials];
-    let mut played = vec![0usize; n];
-    let mut remaining = trials;
-    env.set_geodesic_for_failures(true);
-    env.reset(seed)?;
-    policy.begin(n);
-    let mut world = Some(env.worlds()[0].clone());
-    let mut trajectory = vec![env.states()[0].position()];
-    let mut recorded = None;
-    let mut actions = vec![Action::default(); n];
-    let declared = env.arrival() == Arrival::Declared;
-    anyhow::ensure!(!declared || policy.stops().is_some(), "agent {} has no stop signal to declare its arrival", policy.name());
-    // An env that has played its trials is held still, and the policy skips it.
-    let mut held = vec![false; n];
-    while remaining > 0 || recorded.is_none() {
-        policy.act(env.obs(), &mut actions);
-        let arrived = if declared { policy.stops().expect("checked above").to_vec() } else { Vec::new() };
-        let out = env.step_with(&actions, &arrived, &held)?;
-        policy.observe(&out);
-        if world.is_some() {
-            trajectory.push(out.next_state(0).position());
-        }
-        if let Some(w) = world.take_if(|_| out.info[0].is_some()) {
-            let (last, k) = out.next_row(0);
-            let start = w.start;
-            let markers =
-                policy.markers(0).into_iter().map(|m| Marker { position: start.position + Vec2::from_angle(start.theta).rotate(m.position), ..m }).collect();
-            recorded = Some(RecordedEpisode {
-                world: w,
-                trajectory: std::mem::take(&mut trajectory),
-                info: out.info[0].expect("checked above"),
-                final_obs: last.row(k),
-                markers,
-            });
-        }
-        for (i, info) in out.info.iter().enumerate() {
-            if let Some(info) = info {
-                let trial = played[i] * n + i;
-                played[i] += 1;
-                if trial < trials {
-                    episodes[trial] = Some(*info);
-                    stops[trial] = policy.stopped_on_success(i);
-                    remaining -= 1;
-                    on_episode();
-                }
-                held[i] = played[i] * n + i >= trials;
-            }
-        }
-        policy.hold(&held);
-    }
-    let episodes = episodes.into_iter().map(|e| e.expect("every trial ran")).collect();
-    Ok(Trials { episodes, stops, first: recorded.expect("loop runs until env 0 finished") })
 }

@@ -193,6 +193,7 @@ fn evaluate_cell(req: &ReportRequest, col: &Column, trained: WorldKind, world: W
             envs: None,
             png: None,
             trials_csv: Some(req.out.with_file_name("trials").join(csv)),
+            failures: None,
             shield_margin: margin,
             stop,
             quiet: false,

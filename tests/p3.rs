@@ -106,6 +106,7 @@ fn a_hierarchy_whose_p3_always_fires_scores_zero_where_p3_stops_it() {
             envs: Some(8),
             png: None,
             trials_csv: None,
+            failures: None,
             shield_margin: None,
             stop,
             quiet: true,
