@@ -10,4 +10,6 @@ if [ ! -x "$venv/bin/python" ]; then
     "$venv/bin/pip" install -q --upgrade pip
 fi
 "$venv/bin/pip" install -q -r python/requirements-dev.txt
+# Eclipse Cyclone DDS, the other DDS of the ROS 2 interoperability test (tests/ros2_cyclone.rs).
+"$venv/bin/pip" install -q "cyclonedds>=0.10"
 "$venv/bin/pip" install -q ./python

@@ -312,6 +312,11 @@ enum Command {
         #[arg(long, default_value = "docs/ablations.md")]
         out: PathBuf,
     },
+    /// ROS 2 nodes: a trained run drives a robot (`drive`), the simulator is one (`sim`).
+    Ros2 {
+        #[command(subcommand)]
+        command: Ros2Command,
+    },
     /// Trains TD3 on a task, then evaluates 10 deterministic episodes (`train.eval_episodes`).
     Td3 {
         #[arg(long, value_enum)]
@@ -341,6 +346,51 @@ enum Command {
         /// One JSON line instead of a table.
         #[arg(long)]
         json: bool,
+    },
+}
+
+#[derive(Subcommand)]
+enum Ros2Command {
+    /// Drives a ROS 2 robot with a trained run: /scan and /odom in, /cmd_vel out at the
+    /// policy's rate, zero commands on stale or bad input (docs/ros2.md).
+    Drive {
+        /// Run folder of a trained flat agent or hierarchy (`hrlnav train --out`).
+        #[arg(long)]
+        run: PathBuf,
+        /// Deploy behind the safety filter with this margin, m, when the run trained without one.
+        #[arg(long)]
+        shield_margin: Option<f32>,
+        /// Whether `p3` firing stops the robot; defaults to p3 for a hierarchy, none otherwise.
+        #[arg(long, value_enum)]
+        stop: Option<crate::ros2::drive::DriveStop>,
+        /// A return at least this intense is the target (a retro-reflective pole).
+        #[arg(long, default_value_t = 0.5)]
+        target_intensity: f32,
+        #[command(flatten)]
+        topics: crate::ros2::Topics,
+        /// Exit after this many decisions, printing their latency as JSON.
+        #[arg(long)]
+        decisions: Option<u64>,
+    },
+    /// The simulator as a ROS 2 robot: /scan, /odom and /tf out, /cmd_vel in; one JSON line
+    /// per finished episode.
+    Sim {
+        #[arg(long, value_enum)]
+        env: WorldKind,
+        /// Episode i starts on seed + i, as env i of `eval --seed` does.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Step once per command received, not on a 5 Hz clock.
+        #[arg(long)]
+        lockstep: bool,
+        /// A simulator config, or a run folder's config.toml (the run's simulator).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Exit after this many episodes.
+        #[arg(long)]
+        episodes: Option<u64>,
+        #[command(flatten)]
+        topics: crate::ros2::Topics,
     },
 }
 
@@ -416,6 +466,16 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 println!("{}", report.table());
             }
+        }
+        Command::Ros2 { command: Ros2Command::Drive { run, shield_margin, stop, target_intensity, topics, decisions } } => {
+            let req = crate::ros2::drive::DriveRequest { run, shield_margin, stop, target_intensity, topics, decisions };
+            if let Some(report) = crate::ros2::drive::drive(&req)? {
+                println!("{}", serde_json::to_string(&report)?);
+            }
+        }
+        Command::Ros2 { command: Ros2Command::Sim { env, seed, lockstep, config, episodes, topics } } => {
+            let req = crate::ros2::sim::SimRequest { env, seed, lockstep, config, episodes, topics };
+            crate::ros2::sim::sim(&req, |line| println!("{}", serde_json::to_string(line).expect("an episode line serialises")))?;
         }
         Command::Td3 { task: Task::Pendulum, config, steps, seed, resume, checkpoint, checkpoint_every, threads, json } => {
             // Nothing has used rayon yet in this process, so its global pool is still unbuilt.

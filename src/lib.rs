@@ -3,7 +3,7 @@
 //! A batched 2D lidar simulator ([`sim::VecEnv`]) over procedural worlds ([`world`]),
 //! evaluation metrics ([`eval`]), agents ([`agent`]), TD3 ([`rl`]), run folders ([`run`]) and
 //! their training ([`train`]), the occupancy-grid VAEs ([`vae`]), PNG pictures ([`render`]),
-//! Table 1 ([`report`]) and the benchmark behind `hrlnav bench` ([`bench`]). The command line
+//! Table 1 ([`report`]), the benchmark behind `hrlnav bench` ([`bench`]) and the ROS 2 nodes ([`ros2`]). The command line
 //! ([`cli`]) parses and calls one of these per command.
 
 pub mod ablations;
@@ -19,6 +19,7 @@ pub mod progress;
 pub mod render;
 pub mod report;
 pub mod rl;
+pub mod ros2;
 pub mod run;
 pub mod sim;
 pub mod train;

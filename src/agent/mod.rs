@@ -35,6 +35,10 @@ pub trait Policy {
     fn markers(&self, _env: usize) -> Vec<Marker> {
         Vec::new()
     }
+    /// The goals and subgoals issued so far in `env`'s current episode (a robot's live view).
+    fn markers_so_far(&self, _env: usize) -> Vec<Marker> {
+        Vec::new()
+    }
     /// Figures of its own over everything it has seen (named JSON fields of `eval`).
     fn figures(&self) -> Vec<(&'static str, f64)> {
         Vec::new()

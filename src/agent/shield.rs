@@ -233,6 +233,9 @@ impl Policy for Shielded {
     fn markers(&self, env: usize) -> Vec<Marker> {
         self.inner.markers(env)
     }
+    fn markers_so_far(&self, env: usize) -> Vec<Marker> {
+        self.inner.markers_so_far(env)
+    }
     fn figures(&self) -> Vec<(&'static str, f64)> {
         self.inner.figures()
     }

@@ -133,6 +133,10 @@ impl Policy for HrlPolicy {
         self.last_markers.get(env).cloned().unwrap_or_default()
     }
 
+    fn markers_so_far(&self, env: usize) -> Vec<Marker> {
+        self.markers.get(env).cloned().unwrap_or_default()
+    }
+
     fn figures(&self) -> Vec<(&'static str, f64)> {
         vec![("p3_precision", self.p3_counts.precision()), ("p3_recall", self.p3_counts.recall())]
     }
