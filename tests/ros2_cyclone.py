@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass
 
 from cyclonedds.core import Policy, Qos
+from cyclonedds.util import duration
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl.types import array, float32, float64, int32, sequence, uint32
@@ -99,7 +100,7 @@ class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
 
 
 SENSOR = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
-RELIABLE = Qos(Policy.Reliability.Reliable(duration=0.1), Policy.History.KeepLast(10))
+RELIABLE = Qos(Policy.Reliability.Reliable(max_blocking_time=duration(milliseconds=100)), Policy.History.KeepLast(10))
 
 
 def box_scan(stamp, side=4.0):

@@ -100,34 +100,22 @@ fn malformed_input_stops_the_robot_until_good_input_returns() {
         assert!(t0.elapsed() < Duration::from_secs(60), "no command from the driver: {}", drive.stop());
     }
     let bad: [(&str, &dyn Fn(LaserScan, Odometry) -> (LaserScan, Odometry)); 4] = [
-        (
-            "intensities of another length",
-            &|mut s: LaserScan, o| {
-                s.intensities.pop();
-                (s, o)
-            },
-        ),
-        (
-            "empty scan",
-            &|mut s: LaserScan, o| {
-                (s.ranges.clear(), s.intensities.clear());
-                (s, o)
-            },
-        ),
-        (
-            "non-finite odometry",
-            &|s, mut o: Odometry| {
-                o.pose.pose.position.x = f64::NAN;
-                (s, o)
-            },
-        ),
-        (
-            "zero quaternion",
-            &|s, mut o: Odometry| {
-                o.pose.pose.orientation.w = 0.0;
-                (s, o)
-            },
-        ),
+        ("intensities of another length", &|mut s: LaserScan, o| {
+            s.intensities.pop();
+            (s, o)
+        }),
+        ("empty scan", &|mut s: LaserScan, o| {
+            (s.ranges.clear(), s.intensities.clear());
+            (s, o)
+        }),
+        ("non-finite odometry", &|s, mut o: Odometry| {
+            o.pose.pose.position.x = f64::NAN;
+            (s, o)
+        }),
+        ("zero quaternion", &|s, mut o: Odometry| {
+            o.pose.pose.orientation.w = 0.0;
+            (s, o)
+        }),
     ];
     for (what, make) in bad {
         let during = phase(2.0, make);

@@ -71,8 +71,9 @@ pub struct LatencyReport {
 impl LatencyReport {
     pub fn of(mut ms: Vec<f64>) -> Self {
         ms.sort_by(f64::total_cmp);
-        let q = |p: f64| ms.get(((ms.len() as f64 * p).ceil() as usize).saturating_sub(1)).copied().unwrap_or(f64::NAN);
-        Self { decisions: ms.len(), p50_ms: q(0.5), p99_ms: q(0.99), max_ms: ms.last().copied().unwrap_or(f64::NAN) }
+        // Microseconds are the resolution that matters against a 200 ms control period.
+        let q = |p: f64| ms.get(((ms.len() as f64 * p).ceil() as usize).saturating_sub(1)).map_or(f64::NAN, |x| (x * 1e3).round() / 1e3);
+        Self { decisions: ms.len(), p50_ms: q(0.5), p99_ms: q(0.99), max_ms: q(1.0) }
     }
 }
 
@@ -219,7 +220,8 @@ impl Driver {
         }
         let blocked = self.watchdog.reason(now).is_some();
         let ready = self.pending.as_ref().is_some_and(|p| self.odom.is_some_and(|o| o.stamp >= p.stamp) || now.duration_since(p.received) >= ODOM_WAIT);
-        if ready && let Some(p) = self.pending.take()
+        if ready
+            && let Some(p) = self.pending.take()
             && !blocked
         {
             return Some(self.decide(p));

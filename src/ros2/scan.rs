@@ -48,10 +48,7 @@ impl Fan {
             return Err(ScanError::Malformed("no ranges".into()));
         }
         if scan.intensities.len() != n {
-            return Err(ScanError::Malformed(format!(
-                "{} intensities for {n} ranges (the target is recognised by its intensity)",
-                scan.intensities.len()
-            )));
+            return Err(ScanError::Malformed(format!("{} intensities for {n} ranges (the target is recognised by its intensity)", scan.intensities.len())));
         }
         let (a, inc) = (scan.angle_min, scan.angle_increment);
         if !(a.is_finite() && inc.is_finite() && inc != 0.0 && scan.range_max.is_finite() && scan.range_max > 0.0) {

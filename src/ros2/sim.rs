@@ -191,13 +191,7 @@ fn action_of(t: &Twist) -> Action {
 }
 
 /// The last command to arrive once one has; `again` each `period` until then.
-fn wait_command(
-    sub: &ros2_client::Subscription<Twist>,
-    poll: &mut Poll,
-    events: &mut Events,
-    period: Duration,
-    again: impl Fn(),
-) -> Result<Action> {
+fn wait_command(sub: &ros2_client::Subscription<Twist>, poll: &mut Poll, events: &mut Events, period: Duration, again: impl Fn()) -> Result<Action> {
     let mut next = Instant::now() + period;
     loop {
         if let Some(a) = take_all(sub).into_iter().filter_map(Result::ok).last() {
