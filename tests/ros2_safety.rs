@@ -33,6 +33,9 @@ fn drain(rx: &mpsc::Receiver<(Instant, Twist)>) -> Vec<(Instant, Twist)> {
     rx.try_iter().collect()
 }
 
+/// What a phase makes of a good scan and odometry before sending them.
+type Spoil = dyn Fn(LaserScan, Odometry) -> (LaserScan, Odometry);
+
 fn is_zero(t: &Twist) -> bool {
     *t == Twist::default()
 }
@@ -81,7 +84,7 @@ fn malformed_input_stops_the_robot_until_good_input_returns() {
     let mut drive = Node::spawn(&["ros2", "drive", "--run", &rooms_run(), "--stop", "none"]);
     let mut step = 0u64;
     // Publishes at 5 Hz for `seconds` what `make` makes of a good scan and odometry.
-    let mut phase = |seconds: f64, make: &dyn Fn(LaserScan, Odometry) -> (LaserScan, Odometry)| -> Vec<(Instant, Twist)> {
+    let mut phase = |seconds: f64, make: &Spoil| -> Vec<(Instant, Twist)> {
         drain(&rx);
         let start = Instant::now();
         while start.elapsed().as_secs_f64() < seconds {
@@ -99,13 +102,14 @@ fn malformed_input_stops_the_robot_until_good_input_returns() {
     while phase(1.0, &good).iter().all(|(_, t)| is_zero(t)) {
         assert!(t0.elapsed() < Duration::from_secs(60), "no command from the driver: {}", drive.stop());
     }
-    let bad: [(&str, &dyn Fn(LaserScan, Odometry) -> (LaserScan, Odometry)); 4] = [
+    let bad: [(&str, &Spoil); 4] = [
         ("intensities of another length", &|mut s: LaserScan, o| {
             s.intensities.pop();
             (s, o)
         }),
         ("empty scan", &|mut s: LaserScan, o| {
-            (s.ranges.clear(), s.intensities.clear());
+            s.ranges.clear();
+            s.intensities.clear();
             (s, o)
         }),
         ("non-finite odometry", &|s, mut o: Odometry| {

@@ -170,7 +170,7 @@ pub fn sim(req: &SimRequest, mut on_episode: impl FnMut(&EpisodeLine)) -> Result
                 while let Some(left) = next_tick.checked_duration_since(Instant::now()) {
                     poll.poll(&mut events, Some(left))?;
                 }
-                if let Some(a) = take_all(&cmd_sub).into_iter().filter_map(Result::ok).last() {
+                if let Some(a) = take_all(&cmd_sub).into_iter().filter_map(Result::ok).next_back() {
                     latest = action_of(&a);
                 }
                 latest
@@ -194,7 +194,7 @@ fn action_of(t: &Twist) -> Action {
 fn wait_command(sub: &ros2_client::Subscription<Twist>, poll: &mut Poll, events: &mut Events, period: Duration, again: impl Fn()) -> Result<Action> {
     let mut next = Instant::now() + period;
     loop {
-        if let Some(a) = take_all(sub).into_iter().filter_map(Result::ok).last() {
+        if let Some(a) = take_all(sub).into_iter().filter_map(Result::ok).next_back() {
             return Ok(action_of(&a));
         }
         let now = Instant::now();
