@@ -474,6 +474,17 @@ pub fn parse_over_defaults<T: DeserializeOwned>(defaults: &str, text: &str, orig
     serde_path_to_error::deserialize(toml::Value::Table(merged)).map_err(|e| anyhow::anyhow!("{origin}: field `{}`: {}", e.path(), e.inner()))
 }
 
+/// Moves `fields` of an older spelling into the table `table[name]` (made where missing),
+/// where the file does not already set them in the new spelling; a `table[name]` that is not a
+/// table is left for the parser to refuse, naming the field.
+pub fn move_into(table: &mut toml::Table, name: &str, fields: toml::Table) {
+    if let toml::Value::Table(t) = table.entry(name).or_insert_with(|| toml::Value::Table(toml::Table::new())) {
+        for (k, v) in fields {
+            t.entry(k).or_insert(v);
+        }
+    }
+}
+
 /// Deep-merges `over` into `base`: tables merge key by key, everything else replaces.
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (k, v) in over {

@@ -201,6 +201,9 @@ fn l3s_flat_spelling_reads_as_its_grouped_one() {
     let saved = a.to_toml().unwrap();
     assert!(saved.contains("[hrl.l3.observation]") && !saved.contains("l3_trail"), "{saved}");
     assert_eq!(RunConfig::from_toml_str(&saved, "saved").unwrap().run.hrl, a.run.hrl);
+    // Where a file spells a field both ways, the grouped spelling wins.
+    let both = RunConfig::from_toml_str("agent = \"hrl\"\n[hrl]\nl3_trail = 2\n[hrl.l3.observation]\ntrail = 4\n", "both").unwrap();
+    assert_eq!(both.run.hrl.l3.observation.trail, 4);
     for (text, field) in [("[hrl]\nl3_trial = 4\n", "hrl.l3.observation"), ("[hrl.l3]\nhiden = [16]\n", "hrl.l3.learner")] {
         let err = RunConfig::from_toml_str(&format!("agent = \"hrl\"\n{text}"), "cfg.toml").unwrap_err().to_string();
         assert!(err.contains("cfg.toml") && err.contains(field), "{err}");

@@ -14,7 +14,7 @@ use crate::rl::ActionBounds;
 use crate::rl::td3::Td3;
 use crate::sim::Action;
 use crate::sim::robot::RobotParams;
-use crate::sim::sensor::Observations;
+use crate::sim::sensor::{Observations, scatter};
 use crate::vae::GridEncoder;
 
 use super::Policy;
@@ -106,12 +106,7 @@ impl FlatPolicy {
             return self.encoder.encode_all(obs);
         }
         let rows: Vec<usize> = (0..obs.n).filter(|&i| !self.held[i]).collect();
-        let (z, encoded) = (self.encoder.latent(), self.encoder.encode_rows(obs, &rows));
-        let mut all = vec![0.0; obs.n * z];
-        for (k, &i) in rows.iter().enumerate() {
-            all[i * z..(i + 1) * z].copy_from_slice(&encoded[k * z..(k + 1) * z]);
-        }
-        all
+        scatter(&self.encoder.encode_rows(obs, &rows), self.encoder.latent(), &rows, obs.n)
     }
 }
 

@@ -166,7 +166,9 @@ pub fn run_trials_with(
             held[i] = played[i] * n + i >= trials;
             restarted.push(i);
         }
-        policy.hold(&held);
+        if restarted.iter().any(|&i| held[i]) {
+            policy.hold(&held);
+        }
         for i in restarted.into_iter().filter(|&i| records(i, played[i])) {
             recorders[i] = Some(Recorder::start(env, i));
         }

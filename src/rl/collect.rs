@@ -51,10 +51,5 @@ pub fn accept_td3_spelling(table: &mut toml::Table) {
     if moved.is_empty() {
         return;
     }
-    // Not a table: the parser refuses it, naming the field.
-    if let toml::Value::Table(collect) = table.entry("collect").or_insert_with(|| toml::Value::Table(toml::Table::new())) {
-        for (k, v) in moved {
-            collect.entry(k).or_insert(v);
-        }
-    }
+    crate::config::move_into(table, "collect", moved);
 }

@@ -7,7 +7,7 @@ use super::hierarchy::{Deterministic, Hierarchy};
 use super::p3::DetectorCounts;
 use crate::agent::{Marker, Policy};
 use crate::sim::motion::in_start_frame;
-use crate::sim::sensor::Observations;
+use crate::sim::sensor::{Observations, scatter};
 use crate::sim::{Action, Arrival, StepOutput};
 
 /// The trained hierarchy as a deterministic [`Policy`]. It also runs `p3` on every
@@ -66,14 +66,9 @@ impl HrlPolicy {
     fn p3_fires(&self, obs: &Observations, held: &[bool]) -> Vec<bool> {
         let p3 = &self.agent.p3;
         let rows: Vec<usize> = (0..obs.n).filter(|&i| !held.get(i).copied().unwrap_or(false)).collect();
-        let inputs = p3.encode_inputs(&self.agent.far, obs, &rows);
         // Every row goes through p3's net, as one batch of all of them, whatever is held: a
         // row's probability must not depend on the rows beside it.
-        let d = p3.dim();
-        let mut all = vec![0.0; obs.n * d];
-        for (k, &i) in rows.iter().enumerate() {
-            all[i * d..(i + 1) * d].copy_from_slice(&inputs[k * d..(k + 1) * d]);
-        }
+        let all = scatter(&p3.encode_inputs(&self.agent.far, obs, &rows), p3.dim(), &rows, obs.n);
         let mut fired = p3.fires(&all);
         for (f, _) in fired.iter_mut().zip(held).filter(|(_, h)| **h) {
             *f = false;

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use super::p3::P3Settings;
 use crate::agent::default_lidar_range;
 use crate::agent::features::{Feature, Frontier, ObsLayout, Sectors, Trail, Visits};
+use crate::config::move_into;
 use crate::rl::td3::Td3Config;
 
 /// `[hrl]`.
@@ -302,27 +303,19 @@ pub fn accept_flat_l3_spelling(run: &mut toml::Table) {
     let learners_fields: Vec<String> = l3.keys().filter(|k| !grouped.contains(&k.as_str())).cloned().collect();
     let learner: toml::Table = learners_fields.iter().filter_map(|k| l3.remove_entry(k)).collect();
     if !learner.is_empty() {
-        merge_into(&mut l3, "learner", learner);
+        move_into(&mut l3, "learner", learner);
     }
     let flat: Vec<String> = hrl.keys().filter(|k| k.starts_with("l3_")).cloned().collect();
     for key in flat {
         let value = hrl.remove(&key).expect("a listed key");
         match &key["l3_".len()..] {
             field @ ("recurrent" | "train_encoder") => {
-                l3.insert(field.into(), value);
+                l3.entry(field).or_insert(value);
             }
-            field => merge_into(&mut l3, "observation", toml::Table::from_iter([(field.to_string(), value)])),
+            field => move_into(&mut l3, "observation", toml::Table::from_iter([(field.to_string(), value)])),
         }
     }
     if !l3.is_empty() {
         hrl.insert("l3".into(), toml::Value::Table(l3));
-    }
-}
-
-/// `fields` added to the table `table[name]` (made where missing).
-fn merge_into(table: &mut toml::Table, name: &str, fields: toml::Table) {
-    // Not a table: the parser refuses it, naming the field.
-    if let toml::Value::Table(t) = table.entry(name).or_insert_with(|| toml::Value::Table(toml::Table::new())) {
-        t.extend(fields);
     }
 }

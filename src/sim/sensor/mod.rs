@@ -211,6 +211,16 @@ pub fn gather(data: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
     rows.iter().flat_map(|&i| &data[i * width..(i + 1) * width]).copied().collect()
 }
 
+/// Rows `rows` `[R, width]` of `data` placed at those rows of `[n, width]` zeros: the inverse
+/// of [`gather`].
+pub fn scatter(data: &[f32], width: usize, rows: &[usize], n: usize) -> Vec<f32> {
+    let mut out = vec![0.0; n * width];
+    for (k, &i) in rows.iter().enumerate() {
+        out[i * width..(i + 1) * width].copy_from_slice(&data[k * width..(k + 1) * width]);
+    }
+    out
+}
+
 /// Rows `rows` of `grids` `[N, …]`, in that order, gathered on its device.
 pub fn select_rows(grids: &burn::Tensor<4>, rows: &[usize]) -> burn::Tensor<4> {
     let index = burn::tensor::TensorData::new(rows.iter().map(|&i| i as i64).collect(), [rows.len()]);
