@@ -7,7 +7,9 @@ use hrlnav::agent::hrl::Layer;
 use hrlnav::config::Config;
 use hrlnav::sim::motion::Motion;
 use hrlnav::sim::robot::RobotParams;
-use hrlnav::train::hac::{GoalRule, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, reward, span_transitions};
+use hrlnav::train::hac::{
+    GoalRule, Hindsight, SpanEnd, SpanStep, Transition, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, r_speed, reward, span_transitions,
+};
 
 const PENALTY: f32 = -1.0;
 
@@ -41,22 +43,50 @@ fn the_layer_reward_is_r_prog_for_l1_and_adds_r_env_above() {
 #[test]
 fn a_span_stores_the_issued_action_without_hindsight() {
     let (issued, achieved) = ([0.5, -0.5], [0.1, 0.2]);
-    assert_eq!(span_transitions(&span(&issued, &achieved), false, PENALTY), vec![stored(&issued, 0.25, false)]);
+    assert_eq!(span_transitions(&span(&issued, &achieved), Hindsight::Off, PENALTY), vec![stored(&issued, 0.25, false)]);
+}
+
+#[test]
+fn beside_hindsight_the_issued_action_is_stored_on_every_span() {
+    // The paper's "additional interactions": the hindsight action, then the issued one, each
+    // ending as the span did.
+    let (issued, achieved) = ([0.5, -0.5], [0.1, 0.2]);
+    assert_eq!(span_transitions(&span(&issued, &achieved), Hindsight::Beside, PENALTY), vec![stored(&achieved, 0.25, false), stored(&issued, 0.25, false)]);
+    let done = SpanEnd { done: true, ..span(&issued, &achieved) };
+    assert_eq!(span_transitions(&done, Hindsight::Beside, PENALTY), vec![stored(&achieved, 0.25, true), stored(&issued, 0.25, true)]);
+    // A collision is stored once, as under HAC's reading; a missed test still costs its penalty.
+    let through = SpanEnd { collided: true, done: true, reward: -10.0, ..span(&issued, &achieved) };
+    assert_eq!(span_transitions(&through, Hindsight::Beside, PENALTY), span_transitions(&through, Hindsight::Replace, PENALTY));
+    let missed = SpanEnd { tested: true, ..span(&issued, &achieved) };
+    assert_eq!(
+        span_transitions(&missed, Hindsight::Beside, PENALTY),
+        vec![stored(&achieved, 0.25, false), stored(&issued, 0.25, false), stored(&issued, PENALTY, true)]
+    );
+}
+
+#[test]
+fn l1s_speed_term_costs_the_gap_to_l2s_velocity() {
+    let robot = RobotParams::from_config(&Config::default());
+    let span = robot.v_max - robot.v_min;
+    assert_eq!(r_speed(0.3, 0.3, 0.5, &robot), 0.0);
+    assert!((r_speed(robot.v_max, robot.v_min, 0.5, &robot) + 0.5).abs() < 1e-6);
+    assert!((r_speed(0.2, 0.3, 1.0, &robot) + 0.1 / span).abs() < 1e-6);
+    assert_eq!(r_speed(0.0, robot.v_max, 0.0, &robot), 0.0);
 }
 
 #[test]
 fn a_span_stores_what_the_layer_below_achieved_with_hindsight() {
     let (issued, achieved) = ([0.5, -0.5], [0.1, 0.2]);
-    assert_eq!(span_transitions(&span(&issued, &achieved), true, PENALTY), vec![stored(&achieved, 0.25, false)]);
+    assert_eq!(span_transitions(&span(&issued, &achieved), Hindsight::Replace, PENALTY), vec![stored(&achieved, 0.25, false)]);
 }
 
 #[test]
 fn the_layers_own_end_and_the_episodes_are_terminal() {
     let (issued, achieved) = ([0.5, -0.5], [0.1, 0.2]);
     let done = SpanEnd { done: true, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&done, true, PENALTY), vec![stored(&achieved, 0.25, true)]);
+    assert_eq!(span_transitions(&done, Hindsight::Replace, PENALTY), vec![stored(&achieved, 0.25, true)]);
     let terminated = SpanEnd { terminated: true, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&terminated, true, PENALTY), vec![stored(&achieved, 0.25, true)]);
+    assert_eq!(span_transitions(&terminated, Hindsight::Replace, PENALTY), vec![stored(&achieved, 0.25, true)]);
 }
 
 #[test]
@@ -64,24 +94,24 @@ fn a_collision_also_stores_the_issued_action_with_the_collision() {
     let (issued, achieved) = ([0.5, -0.5], [0.1, 0.2]);
     // Collisions ending episodes: both copies terminal.
     let ended = SpanEnd { collided: true, terminated: true, reward: -10.0, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&ended, true, PENALTY), vec![stored(&achieved, -10.0, true), stored(&issued, -10.0, true)]);
+    assert_eq!(span_transitions(&ended, Hindsight::Replace, PENALTY), vec![stored(&achieved, -10.0, true), stored(&issued, -10.0, true)]);
     // Training through collisions: the copy carries the reward, not the layer's own end.
     let through = SpanEnd { collided: true, done: true, reward: -10.0, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&through, true, PENALTY), vec![stored(&achieved, -10.0, true), stored(&issued, -10.0, false)]);
+    assert_eq!(span_transitions(&through, Hindsight::Replace, PENALTY), vec![stored(&achieved, -10.0, true), stored(&issued, -10.0, false)]);
     // Without hindsight the issued action is stored once.
-    assert_eq!(span_transitions(&ended, false, PENALTY), vec![stored(&issued, -10.0, true)]);
+    assert_eq!(span_transitions(&ended, Hindsight::Off, PENALTY), vec![stored(&issued, -10.0, true)]);
 }
 
 #[test]
 fn a_missed_test_costs_the_penalty_terminal_and_a_reached_one_nothing() {
     let (issued, achieved) = ([0.5, -0.5], [0.1, 0.2]);
     let missed = SpanEnd { tested: true, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&missed, true, PENALTY), vec![stored(&achieved, 0.25, false), stored(&issued, PENALTY, true)]);
+    assert_eq!(span_transitions(&missed, Hindsight::Replace, PENALTY), vec![stored(&achieved, 0.25, false), stored(&issued, PENALTY, true)]);
     let reached = SpanEnd { tested: true, reached: true, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&reached, true, PENALTY).len(), 1);
+    assert_eq!(span_transitions(&reached, Hindsight::Replace, PENALTY).len(), 1);
     // An episode that terminated under the test is judged by its own transition.
     let terminated = SpanEnd { tested: true, terminated: true, ..span(&issued, &achieved) };
-    assert_eq!(span_transitions(&terminated, true, PENALTY), vec![stored(&achieved, 0.25, true)]);
+    assert_eq!(span_transitions(&terminated, Hindsight::Replace, PENALTY), vec![stored(&achieved, 0.25, true)]);
 }
 
 #[test]
@@ -104,6 +134,7 @@ fn two_steps(r_env: [f32; 2], terminated: bool) -> Vec<SpanStep> {
             after: at(0.1 * (k + 1) as f32),
             action: vec![k as f32],
             r_env: r_env[k],
+            r_speed: 0.0,
             terminated: terminated && k == 1,
             sensing_before: vec![10.0 + k as f32],
             sensing_after: vec![11.0 + k as f32],
@@ -127,6 +158,10 @@ fn hindsight_goals_relabel_the_span_with_where_the_robot_ended() {
     // L1's reward has no r_env.
     let l1 = hindsight_goals(Layer::L1, &two_steps([0.5, -0.25], false), Vec2::new(0.2, 0.0), rule, true, true, obs);
     assert!(close(l1[0].reward, 0.5) && close(l1[1].reward, 1.5), "{l1:?}");
+    // L1's speed term is kept as it was: the relabelled subgoal keeps its velocity.
+    let slow: Vec<SpanStep> = two_steps([0.5, -0.25], false).into_iter().map(|s| SpanStep { r_speed: -0.1, ..s }).collect();
+    let l1 = hindsight_goals(Layer::L1, &slow, Vec2::new(0.2, 0.0), rule, true, true, obs);
+    assert!(close(l1[0].reward, 0.4) && close(l1[1].reward, 1.4), "{l1:?}");
 }
 
 #[test]

@@ -42,6 +42,25 @@ fn standing_still_truncates_at_the_step_limit_and_bootstraps() {
 }
 
 #[test]
+fn an_agents_cut_truncates_after_the_next_step_alone() {
+    // The hierarchy's top-layer budget ends an episode through the step limit's path.
+    let mut env = VecEnv::cpu(&Config::default(), WorldKind::Mazes, 3).unwrap();
+    env.reset(1).unwrap();
+    let stop = vec![Action::default(); 3];
+    env.step(&stop).unwrap();
+    env.truncate_after_next_step(1);
+    let out = env.step(&stop).unwrap();
+    assert_eq!(out.truncated, &[false, true, false]);
+    assert!(out.terminated.iter().all(|&t| !t));
+    let info = out.info[1].unwrap();
+    assert!(info.timeout && !info.success && !info.collision && info.steps == 2, "{info:?}");
+    assert_eq!(out.final_obs.env, vec![1]);
+    // The cut was the ended episode's: the next one runs on.
+    let out = env.step(&stop).unwrap();
+    assert!(out.truncated.iter().all(|&t| !t) && out.info.iter().all(Option::is_none));
+}
+
+#[test]
 fn collisions_terminate_with_the_collision_reward_and_autoreset() {
     let cfg = Config::default();
     let n = 16;

@@ -176,6 +176,8 @@ struct EpisodeState {
     path_length: f32,
     return_env: f32,
     collided: bool,
+    /// The next step truncates the episode whatever its count ([`VecEnv::truncate_after_next_step`]).
+    cut: bool,
 }
 
 pub struct VecEnv {
@@ -355,6 +357,13 @@ impl VecEnv {
         Ok(&self.obs)
     }
 
+    /// Env `i`'s episode ends after its next step, as a truncation (bootstrapped, as the step
+    /// limit's) unless that step terminates it: an agent's own episode limit (the hierarchy's
+    /// top-layer budget, `hrl.max_goals`) without a second step counter here.
+    pub fn truncate_after_next_step(&mut self, i: usize) {
+        self.episodes[i].cut = true;
+    }
+
     /// Applies one action per env (`actions.len() == len()`), then autoresets finished envs.
     pub fn step(&mut self, actions: &[Action]) -> Result<StepOutput<'_>> {
         self.step_with_stops(actions, &[])
@@ -470,7 +479,7 @@ impl VecEnv {
                 ep.collided |= ev.collided;
                 *collided = ev.collided;
                 *term = ev.reached || stop || (ev.collided && collisions_end);
-                *trunc = !*term && ep.steps >= max_steps;
+                *trunc = !*term && (ep.steps >= max_steps || ep.cut);
                 *info = (*term || *trunc).then_some(EpisodeInfo {
                     success: ev.reached,
                     collision: ep.collided,

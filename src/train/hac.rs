@@ -5,12 +5,14 @@
 //! subgoal's steps; L3: a goal's subgoals), and at the span's end layer `i` stores:
 //! - **issued**: `(s, a, r_{t,i}, s', done)`, the action as it was issued;
 //! - **hindsight action**: the same with `a` replaced by what the layer below achieved, while the
-//!   layer still collects hindsight transitions (it stands in for the issued one);
-//! - **collision copy** (beyond HAC): where the span ended in a collision, the issued action
-//!   too, carrying the collision: the hindsight action stops at the wall, and without the
-//!   issued one the critic never learns that (sub)goals inside walls end episodes (measured
-//!   in mazes: 220 of 270 evaluation collisions happened under a subgoal within the robot's
-//!   radius of a wall);
+//!   layer still collects hindsight transitions: in HAC's reading ([`Hindsight::Replace`]) it
+//!   stands in for the issued one, in the paper's ("these *additional* interactions",
+//!   [`Hindsight::Beside`]) the issued one is stored too;
+//! - **collision copy** (beyond HAC, under [`Hindsight::Replace`]): where the span ended in a
+//!   collision, the issued action too, carrying the collision: the hindsight action stops at
+//!   the wall, and without the issued one the critic never learns that (sub)goals inside
+//!   walls end episodes (measured in mazes: 220 of 270 evaluation collisions happened under a
+//!   subgoal within the robot's radius of a wall);
 //! - **test penalty**: a tested (sub)goal the layer below missed costs `test_penalty`, terminal.
 //!
 //! The layer below, when it missed the (sub)goal, stores its span's transitions again with
@@ -49,6 +51,13 @@ pub fn r_prog(before: Vec2, after: Vec2, initial_distance: f32, reached: bool, b
     (before.length() - after.length()) / initial_distance.max(1e-6) + if reached { bonus } else { 0.0 }
 }
 
+/// L1's speed term beside `r_prog` (the paper's L2 "provides a target velocity … in order to
+/// learn to slow down in narrow passages", which L1 follows only if its reward asks it to):
+/// `-weight · |speed - velocity| / (v_max - v_min)`, speeds in m/s; 0 with `weight` 0.
+pub fn r_speed(speed: f32, velocity: f32, weight: f32, robot: &RobotParams) -> f32 {
+    -weight * (speed - velocity).abs() / (robot.v_max - robot.v_min).max(1e-6)
+}
+
 /// `r_act`: L3's small reward for acting at all, growing with the goal's length.
 pub fn r_act(goal: Vec2, scale: f32) -> f32 {
     scale * goal.length()
@@ -78,14 +87,37 @@ pub struct SpanEnd<'a> {
     pub reached: bool,
 }
 
+/// How a layer's hindsight action joins its issued one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Hindsight {
+    /// No hindsight action (L1, whose span is one step, or after the switch-off): the issued
+    /// action alone.
+    Off,
+    /// HAC's: the hindsight action stands in for the issued one, which is stored too only
+    /// where the span ended in a collision (the collision copy).
+    Replace,
+    /// The paper's "additional interactions": both, on every span.
+    Beside,
+}
+
 /// The layer's transitions for one span, in the order they are stored: the hindsight action
-/// (or the issued one once `hindsight` is off), the collision copy, the test penalty.
-pub fn span_transitions(end: &SpanEnd, hindsight: bool, test_penalty: f32) -> Vec<Transition> {
+/// (or the issued one under [`Hindsight::Off`]), the issued one beside it (every span under
+/// [`Hindsight::Beside`], the collision copy under [`Hindsight::Replace`]), the test penalty.
+pub fn span_transitions(end: &SpanEnd, hindsight: Hindsight, test_penalty: f32) -> Vec<Transition> {
     let stored =
         |action: &[f32], reward: f32, terminal: bool| Transition { obs: end.obs.to_vec(), action: action.to_vec(), reward, next: end.next.to_vec(), terminal };
-    let mut out = vec![stored(if hindsight { end.achieved } else { end.issued }, end.reward, end.terminated || end.done)];
-    if hindsight && end.collided {
-        out.push(stored(end.issued, end.reward, end.terminated));
+    let first = if hindsight == Hindsight::Off { end.issued } else { end.achieved };
+    let mut out = vec![stored(first, end.reward, end.terminated || end.done)];
+    let issued_too = match hindsight {
+        Hindsight::Off => false,
+        Hindsight::Replace => end.collided,
+        Hindsight::Beside => true,
+    };
+    if issued_too {
+        // The collision copy carries the collision, not the layer's own end; beside a span
+        // that ended otherwise the issued action ends as the span did.
+        let terminal = if end.collided { end.terminated } else { end.terminated || end.done };
+        out.push(stored(end.issued, end.reward, terminal));
     }
     if end.tested && !end.reached && !end.terminated {
         out.push(stored(end.issued, test_penalty, true));
@@ -119,6 +151,9 @@ pub struct SpanStep {
     pub action: Vec<f32>,
     /// `r_env` over the transition (L2's reward has it; L1's does not).
     pub r_env: f32,
+    /// L1's [`r_speed`] over the transition (0 for L2): a hindsight goal keeps the subgoal's
+    /// velocity, so the term stays as it was.
+    pub r_speed: f32,
     pub terminated: bool,
     /// The layer's observation besides its progress, before and after (L2: its sensing; L1:
     /// nothing).
@@ -161,7 +196,7 @@ pub fn hindsight_goals(
             Transition {
                 obs: [&step.sensing_before[..], &progress_obs(step.before)[..]].concat(),
                 action: step.action.clone(),
-                reward: reward(layer, step.r_env, r_prog(before, after, achieved.length(), done, rule.bonus)),
+                reward: reward(layer, step.r_env, r_prog(before, after, achieved.length(), done, rule.bonus) + step.r_speed),
                 next: [&step.sensing_after[..], &progress_obs(step.after)[..]].concat(),
                 terminal: done || step.terminated,
             }

@@ -38,6 +38,24 @@ pub struct HrlSettings {
     /// without noise until it ends, and missing it costs `test_penalty`, terminal.
     pub test_probability: f32,
     pub test_penalty: f32,
+    /// The paper's "additional interactions": while a layer collects hindsight transitions,
+    /// its issued action is stored beside the hindsight one on every span
+    /// ([`Hindsight::Beside`](crate::train::hac::Hindsight)); false (HAC's choice, and runs
+    /// from before this field) stores it only where the span ended in a collision.
+    #[serde(default)]
+    pub issued_beside_hindsight: bool,
+    /// Weight of L1's speed term ([`r_speed`](crate::train::hac::r_speed)): how much L1 is paid
+    /// to travel at L2's target velocity, per step, beside `r_prog`; 0 (runs from before this
+    /// field) for position alone, where L2's velocity does nothing.
+    #[serde(default)]
+    pub l1_speed_weight: f32,
+    /// The paper's "maximal number of steps for the top layer", in training: an episode ends,
+    /// truncated, one control step after its this-many-th goal ended (the next goal's first
+    /// step: the simulator truncates after a step), the `[episode]` limit holding too. An
+    /// evaluation keeps the `[episode]` limit alone, as every column of the table does. Leave
+    /// out (runs from before this field) for that limit alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_goals: Option<u32>,
     /// Sectors of the lidar scan whose nearest return L2 sees beside the near latent; 0 (the
     /// paper's design, and runs from before this field) for none.
     #[serde(default)]
@@ -223,6 +241,8 @@ impl HrlSettings {
         ensure(self.subgoals_per_goal > 0, "field `hrl.subgoals_per_goal` must be >= 1")?;
         ensure(self.steps_per_subgoal > 0, "field `hrl.steps_per_subgoal` must be >= 1")?;
         ensure((0.0..=1.0).contains(&self.test_probability), "field `hrl.test_probability` must be in [0, 1]")?;
+        ensure(self.l1_speed_weight >= 0.0, "field `hrl.l1_speed_weight` must be >= 0")?;
+        ensure(self.max_goals.is_none_or(|m| m > 0), "field `hrl.max_goals` must be >= 1")?;
         // The observation features' own fields (a latent's size does not matter here).
         self.layouts(0, 0, 0).iter().try_for_each(ObsLayout::validate)?;
         ensure(self.l3.recurrent == 0 || !self.l3.train_encoder, "fields `hrl.l3.recurrent` and `hrl.l3.train_encoder` cannot be used together")?;

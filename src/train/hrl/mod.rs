@@ -37,7 +37,9 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 use super::device::TrainDevice;
-use super::hac::{self, GoalRule, SpanEnd, SpanStep, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, r_act, r_prog, span_transitions};
+use super::hac::{
+    self, GoalRule, Hindsight, SpanEnd, SpanStep, hindsight_goal_action, hindsight_goals, hindsight_subgoal_action, r_act, r_prog, r_speed, span_transitions,
+};
 use super::{Curriculum, MetricsRow, RunConfig, RunTrainer, Window};
 use crate::agent::hrl::hierarchy::{Issued, SpanEnds};
 use crate::agent::hrl::{Advance, EnvLayers, Hierarchy, HrlAgent, HrlSettings, Layer, Subgoal, f2};
@@ -77,6 +79,8 @@ struct Spans {
     under_goal: Vec<SpanStep>,
     /// L1's transitions under the current subgoal.
     under_subgoal: Vec<SpanStep>,
+    /// Goals L3 issued this episode (for `hrl.max_goals`).
+    goals: u32,
 }
 
 /// What one step did, per env, that every layer's transitions read.
@@ -241,6 +245,13 @@ impl HrlTrainer {
             }
         }
 
+        // The top layer's budget: the episode ends after the next step, whose goal is the one
+        // past the budget.
+        let cut: Vec<usize> = match s.max_goals {
+            Some(m) => ends.goal_rows.iter().copied().filter(|&i| !ended[i] && spans[i].goals >= m).collect(),
+            None => Vec::new(),
+        };
+
         // 6. Episodes, the curriculum, fresh layer state for new episodes.
         let mut moved = false;
         for (i, info) in out.info.iter().enumerate() {
@@ -249,9 +260,11 @@ impl HrlTrainer {
                 *episodes += 1;
                 moved |= curriculum.record(info.success, &cfg.run.schedule);
                 hierarchy.begin_episode(i);
+                spans[i].goals = 0;
                 noise.iter_mut().for_each(|noise| noise.draw(i, rng));
             }
         }
+        cut.into_iter().for_each(|i| env.truncate_after_next_step(i));
         if moved {
             env.set_curriculum(curriculum.bound());
         }
@@ -287,6 +300,7 @@ impl HrlTrainer {
             let l3_obs = &goals.obs[k * d3..(k + 1) * d3];
             self.spans[i].goal = Pending { obs: l3_obs.to_vec(), action: goals.action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
             self.spans[i].under_goal.clear();
+            self.spans[i].goals += 1;
             let a = &self.agent;
             self.p3.add(&a.p3, &a.p3.l3_inputs(&a.far, obs, i, l3_obs, &a.observations[Layer::L3]), false);
         }
@@ -312,6 +326,15 @@ impl HrlTrainer {
     }
 }
 
+/// How a higher layer that still collects hindsight transitions (`on`) stores its span.
+fn hindsight(on: bool, s: &HrlSettings) -> Hindsight {
+    match (on, s.issued_beside_hindsight) {
+        (false, _) => Hindsight::Off,
+        (true, false) => Hindsight::Replace,
+        (true, true) => Hindsight::Beside,
+    }
+}
+
 /// L1's transition of every env (its span is one step), remembered under the subgoal for
 /// hindsight goals; `before`: each env's motion since its subgoal, before the step.
 fn store_l1(f: &StepFacts, issued: &Issued, before: &[Motion], spans: &mut [Spans], learners: &mut [Learner; 3]) {
@@ -321,25 +344,29 @@ fn store_l1(f: &StepFacts, issued: &Issued, before: &[Motion], spans: &mut [Span
     for (i, (e, a)) in f.layers.iter().zip(f.adv).enumerate() {
         // A (sub)goal issued inside its threshold would make r_prog's normalisation explode.
         let progress = r_prog(a.prog1_before, a.prog1_after, e.subgoal.position.length().max(s.subgoal_threshold), a.d1, s.prog_bonus);
+        // The speed the odometry saw over the step.
+        let speed = (e.sub_motion.translation - before[i].translation).length() / f.robot.dt;
+        let speed_term = if s.l1_speed_weight > 0.0 { r_speed(speed, e.subgoal.velocity, s.l1_speed_weight, f.robot) } else { 0.0 };
         let action = &l1.action[a1 * i..a1 * (i + 1)];
         let end = SpanEnd {
             obs: &l1.obs[d1 * i..d1 * (i + 1)],
             next: &s.l1_obs(e.subgoal, e.sub_motion, f.robot),
             issued: action,
             achieved: action,
-            reward: hac::reward(Layer::L1, f.r_env[i], progress),
+            reward: hac::reward(Layer::L1, f.r_env[i], progress + speed_term),
             done: a.d1,
             terminated: f.terminated[i],
             collided: f.collided[i],
             tested: false,
             reached: a.d1,
         };
-        learners[Layer::L1].store_all(span_transitions(&end, false, s.test_penalty));
+        learners[Layer::L1].store_all(span_transitions(&end, Hindsight::Off, s.test_penalty));
         let step = SpanStep {
             before: before[i],
             after: e.sub_motion,
             action: action.to_vec(),
             r_env: f.r_env[i],
+            r_speed: speed_term,
             terminated: f.terminated[i],
             sensing_before: Vec::new(),
             sensing_after: Vec::new(),
@@ -370,12 +397,13 @@ fn store_l2(f: &StepFacts, ends: &SpanEnds, zs: usize, spans: &mut [Spans], lear
             tested: e.sub_testing,
             reached: a.d1,
         };
-        let stored = span_transitions(&end, learners[Layer::L2].hindsight, s.test_penalty);
+        let stored = span_transitions(&end, hindsight(learners[Layer::L2].hindsight, s), s.test_penalty);
         let step = SpanStep {
             before: p.goal_motion_at_issue,
             after: e.goal_motion,
             action: stored[0].action.clone(),
             r_env: p.r_env,
+            r_speed: 0.0,
             terminated: f.terminated[i],
             sensing_before: p.obs[..zs].to_vec(),
             sensing_after: sensing_after.to_vec(),
@@ -409,8 +437,8 @@ fn store_l3(f: &StepFacts, ends: &SpanEnds, spans: &mut [Spans], learners: &mut 
             tested: e.goal_testing,
             reached: a.d2,
         };
-        let hindsight = learners[Layer::L3].hindsight;
-        learners[Layer::L3].store_all(span_transitions(&end, hindsight, s.test_penalty));
+        let mode = hindsight(learners[Layer::L3].hindsight, s);
+        learners[Layer::L3].store_all(span_transitions(&end, mode, s.test_penalty));
         let achieved = e.goal_motion.translation;
         let rule = GoalRule { threshold: s.goal_threshold, bonus: s.prog_bonus };
         let hindsight = learners[Layer::L2].hindsight;
