@@ -17,7 +17,7 @@ import tomllib
 # value is a layer's is spelled with {l} and listed per layer.
 HRL = [
     ("hrl.subgoals_per_goal, hrl.steps_per_subgoal", "horizons: subgoals per goal, control steps per subgoal", "silent; 0.3 m at 0.5 m/s is 3 steps and 1 m about 4 subgoals, so budgets with room to turn", "H = 10 actions per layer (UR5, ant 3-level)"),
-    ("episode.max_steps_rooms, episode.max_steps_mazes", "episode limit, control steps", "\"the maximal number of steps for the top layer\", no value; ours counts control steps (not L3's goals: not built), the same limit as every column", "600 (UR5), 700 (ant four rooms) atomic steps"),
+    ("episode.max_steps_rooms, episode.max_steps_mazes, hrl.max_goals", "episode limit: control steps; L3's goals in training", "\"the maximal number of steps for the top layer\", no value; evaluation counts control steps alone, the same limit as every column", "600 (UR5), 700 (ant four rooms) atomic steps"),
     ("hrl.goal_range, hrl.subgoal_range", "goal and subgoal ranges, m", "fixed by the paper: 1 m and 0.3 m", "task bounds (ant: xy within 8 m)"),
     ("hrl.goal_threshold, hrl.subgoal_threshold", "d2, d1: reached within, m", "silent; 0.1 m is one full-speed step", "ant: 0.4 m end goal, xy and velocity thresholds per subgoal"),
     ("reward.reach, reward.collision", "r_env: target, collision", "\"a greater positive reward … and a smaller penalty\", \"a magnitude above the intrinsic motivation\": no values", "−1 per step, 0 at the goal; no collision term"),
