@@ -293,7 +293,8 @@ enum Command {
     /// Markdown (`--out`), the evaluations as JSON beside it, and one CSV row per trial in
     /// `trials/<agent>-<env>.csv` beside that.
     Report {
-        /// Folder holding the run folders `flat/<world>/` and `hrl/<world>/`.
+        /// Folder holding the run folders `<column>/<world>/` (`flat-paper`, `hrl-paper`, `flat`,
+        /// `hrl`) and their further training seeds `<column>/<world>-seed<k>/`.
         #[arg(long, default_value = "results")]
         results: PathBuf,
         /// Trials per cell; defaults to `eval.trials` (1000).

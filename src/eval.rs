@@ -2,6 +2,7 @@
 //! path length over a fixed number of trials, and the runner that collects them; [`render`],
 //! the same runner's episodes drawn.
 
+pub mod bootstrap;
 pub mod failures;
 pub mod render;
 mod trials;
@@ -188,6 +189,12 @@ pub struct EvalRequest {
 
 /// `hrlnav eval`: evaluates the agent `req` names over its trials and writes what it asks.
 pub fn evaluate(req: &EvalRequest) -> Result<Summary> {
+    Ok(evaluate_episodes(req)?.0)
+}
+
+/// [`evaluate`], with the episodes behind the summary in trial order (the report's bootstrap
+/// resamples them).
+pub fn evaluate_episodes(req: &EvalRequest) -> Result<(Summary, Vec<EpisodeInfo>)> {
     let mut d = Deployment::new(req.agent, &req.sim, req.run.as_deref(), req.shield_margin)?;
     let trials = req.trials.unwrap_or(d.cfg.eval.trials) as usize;
     anyhow::ensure!(trials > 0, "--trials must be at least 1");
@@ -219,7 +226,7 @@ pub fn evaluate(req: &EvalRequest) -> Result<Summary> {
     if let Some(path) = &req.trials_csv {
         crate::fsutil::write_atomic(path, trials_csv(&result).as_bytes())?;
     }
-    Ok(Summary::new(policy.name(), kind.name(), seed, &result.episodes).with_policy(policy, &result))
+    Ok((Summary::new(policy.name(), kind.name(), seed, &result.episodes).with_policy(policy, &result), result.episodes))
 }
 
 /// SPL's per-episode term `S_i · l_i / max(p_i, l_i)`. A success whose shortest path could
