@@ -7,7 +7,8 @@ early stopping (ASHA, successive halving):
 
 Each trial writes the base config with its sampled values (``sweep.toml``), then trains in
 rungs of ``--rung-minutes`` (``hrlnav train --threads 1 --minutes M``, resumed from its
-checkpoint for the next rung) and after each rung evaluates ``--val-trials`` validation trials
+checkpoint for the next rung), or of ``--rung-steps`` env steps (``--steps``: equal experience
+for every trial whatever the machine's load) and after each rung evaluates ``--val-trials`` validation trials
 (``hrlnav eval --seed 2000000``: seeds 2000000 + i, never the table's 1000000…1000999) and
 reports their success to Tune; ASHA stops the trials in the bottom half of each rung
 (``--reduction``). The space is a JSON object of dotted config fields, each a list (a choice
@@ -85,7 +86,10 @@ def trial(config: dict) -> None:
     rundir, log, hrlnav = out / "run", out / "train.log", config["hrlnav"]
     agent = json.loads(config["base"]).get("agent", "flat")
     for rung in range(1, config["rungs"] + 1):
-        cmd = [hrlnav, "train", "--threads", "1", "--minutes", str(config["rung_minutes"])]
+        # A rung is env steps (the run's total after it) where given: trials then compare at
+        # equal experience whatever the machine's load; else wall minutes of training.
+        cmd = [hrlnav, "train", "--threads", "1"]
+        cmd += ["--steps", str(rung * config["rung_steps"])] if config["rung_steps"] else ["--minutes", str(config["rung_minutes"])]
         cmd += ["--resume", str(rundir)] if (rundir / "checkpoint.bpk").exists() else ["--config", str(out / "sweep.toml"), "--out", str(rundir)]
         if run(cmd, log).returncode != 0:
             raise RuntimeError(f"hrlnav train failed; see {log}")
@@ -128,6 +132,7 @@ def main() -> None:
     p.add_argument("--space", required=True, help="JSON: dotted field -> list of values, or {uniform|loguniform: [lo, hi]}")
     p.add_argument("--samples", type=int, default=16)
     p.add_argument("--rung-minutes", type=float, default=3)
+    p.add_argument("--rung-steps", type=int, help="a rung as env steps instead of minutes")
     p.add_argument("--rungs", type=int, default=3, help="the most rungs a trial trains")
     p.add_argument("--reduction", type=float, default=2, help="ASHA keeps 1 / reduction of each rung")
     p.add_argument("--val-trials", type=int, default=200)
@@ -147,13 +152,14 @@ def main() -> None:
     space = json.loads(pathlib.Path(args.space).read_text())
     out = pathlib.Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "space.json").write_text(json.dumps({"base": args.base, "space": space, "samples": args.samples, "rung_minutes": args.rung_minutes, "rungs": args.rungs, "reduction": args.reduction, "val_trials": args.val_trials, "validation_seed": VALIDATION_SEED}, indent=1) + "\n")
+    (out / "space.json").write_text(json.dumps({"base": args.base, "space": space, "samples": args.samples, "rung_minutes": args.rung_minutes, "rung_steps": args.rung_steps, "rungs": args.rungs, "reduction": args.reduction, "val_trials": args.val_trials, "validation_seed": VALIDATION_SEED}, indent=1) + "\n")
     ray.init(num_cpus=args.num_cpus, include_dashboard=False)
     param_space = {
         "values": sample_space(space),
         "base": json.dumps(base),
         "rungs": args.rungs,
         "rung_minutes": args.rung_minutes,
+        "rung_steps": args.rung_steps,
         "val_trials": args.val_trials,
         "out": str(out),
         "hrlnav": str(pathlib.Path(args.hrlnav).resolve()),

@@ -261,7 +261,12 @@ fn a_further_seed_needs_a_seed_of_its_own_and_its_cells_recipe_before_anything_i
 
 #[test]
 fn training_budgets_are_read_from_metrics_and_the_readmes_command() {
-    use hrlnav::report::seeds::{last_step_and_wall, threads_from_readme};
+    use hrlnav::report::seeds::{last_step_and_wall, threads_from_readme, threads_from_stops};
+    let stops =
+        r#"[{"reason": "minutes", "step": 5, "wall_s": 60.0, "minutes": 1.0}, {"reason": "steps", "step": 9, "wall_s": 99.0, "minutes": null, "threads": 1}]"#;
+    assert_eq!(threads_from_stops(stops).unwrap(), Some(1), "the last stop's");
+    assert_eq!(threads_from_stops(r#"[{"reason": "steps", "step": 9, "wall_s": 9.0, "minutes": null}]"#).unwrap(), None, "runs before the field");
+    assert!(threads_from_stops("{").is_err(), "a corrupt record says so");
     let csv = "step,episodes,wall_s,sim_s\n51200,1912,9.0,1.3\n4505600,40460,925.6,0.98\n\n";
     assert_eq!(last_step_and_wall(csv), Some((4_505_600, 925.6)));
     assert_eq!(last_step_and_wall("step,episodes\n1,2\n"), None, "no wall_s column");

@@ -80,7 +80,7 @@ fn a_budget_must_be_positive_and_a_corrupt_record_is_named() {
     assert!(!out.status.success() && err.contains("--minutes must be a positive number"), "{err}");
     std::fs::create_dir_all(&run).unwrap();
     std::fs::write(run.join(STOPS_FILE), "not json").unwrap();
-    let record = StopRecord { reason: StopReason::Steps, step: 1, wall_s: 1.0, minutes: None };
+    let record = StopRecord { reason: StopReason::Steps, step: 1, wall_s: 1.0, minutes: None, threads: Some(1) };
     let err = hrlnav::train::stop::record(&run, record).unwrap_err();
     assert!(format!("{err:#}").contains("stops.json is not a list of stops"), "{err:#}");
 }

@@ -66,8 +66,9 @@ pub struct Training {
     /// Wall seconds of the whole run (resumed sessions included): the last `wall_s` of its
     /// `metrics.csv`.
     pub wall_s: Option<f64>,
-    /// Threads it trained with, where its README's `Trained:` paragraph says (`--threads N`);
-    /// `None`: not recorded (a run without `--threads` used every core of its machine).
+    /// Threads it trained with: its last stop's in `stops.json`, else where its README's
+    /// `Trained:` paragraph says (`--threads N`); `None`: not recorded (a run without
+    /// `--threads` used every core of its machine).
     pub threads: Option<usize>,
 }
 
@@ -87,7 +88,15 @@ impl Training {
             seed: folder.cfg.run.train.seed,
             steps: last.map(|l| l.0),
             wall_s: last.map(|l| l.1),
-            threads: read("README.md")?.and_then(|text| threads_from_readme(&text)),
+            threads: match read("stops.json")?
+                .map(|text| threads_from_stops(&text))
+                .transpose()
+                .with_context(|| format!("{}", folder.dir.join("stops.json").display()))?
+                .flatten()
+            {
+                Some(n) => Some(n),
+                None => read("README.md")?.and_then(|text| threads_from_readme(&text)),
+            },
         })
     }
 }
@@ -102,6 +111,12 @@ pub fn last_step_and_wall(csv: &str) -> Option<(u64, f64)> {
     let row = lines.rfind(|l| !l.trim().is_empty())?;
     let cells: Vec<&str> = row.split(',').collect();
     Some((cells.get(step)?.trim().parse().ok()?, cells.get(wall)?.trim().parse().ok()?))
+}
+
+/// The threads of the last stop of a `stops.json`; `None` where it does not record them.
+pub fn threads_from_stops(text: &str) -> Result<Option<usize>> {
+    let stops: Vec<crate::train::stop::StopRecord> = serde_json::from_str(text).context("not a list of stops")?;
+    Ok(stops.last().and_then(|s| s.threads))
 }
 
 /// `N` of `--threads N` in the paragraph of a run README that starts `Trained:` (the command

@@ -254,7 +254,10 @@ pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, budget: &Bu
         // The budget stops right after a checkpoint; every other stop writes one here.
         trainer.save(dir)?;
     }
-    stop::record(dir, StopRecord { reason, step: trainer.steps(), wall_s: trainer.wall_s(), minutes: budget.minutes() })?;
+    stop::record(
+        dir,
+        StopRecord { reason, step: trainer.steps(), wall_s: trainer.wall_s(), minutes: budget.minutes(), threads: Some(rayon::current_num_threads()) },
+    )?;
     Ok(reason)
 }
 

@@ -42,6 +42,10 @@ pub struct StopRecord {
     pub wall_s: f64,
     /// The session's budget, when it had one.
     pub minutes: Option<f64>,
+    /// Threads the session trained with (its rayon pool); absent in runs from before this
+    /// field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<usize>,
 }
 
 /// What may end a training session besides `train.steps`.
