@@ -4,6 +4,7 @@
 
 mod cell;
 mod columns;
+mod read;
 pub mod seeds;
 mod table;
 
@@ -13,7 +14,8 @@ use anyhow::Result;
 
 pub use cell::{Cell, SeedMean, SeedRun, success_and_spl};
 pub use columns::{COLUMNS, Column, FRONTIER, PAPER, PAPER_LAB, column};
-pub use table::table_md;
+pub use read::{CellFigures, FIGURES, read_table};
+pub use table::{SHORT, table_md};
 
 use crate::agent::features::flat_layout;
 use crate::agent::hrl::P3Settings;

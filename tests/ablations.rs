@@ -26,7 +26,7 @@ fn run_folder(dir: &Path, config: &str, readme: &str, eval: Option<&str>, metric
 const EVAL: &str = r#"{"agent":"hrl","env":"mazes","trials":200,"success":0.5,"spl":0.25,"collision":0.125,"timeout":0.375,"mean_path_length":1.0}"#;
 
 /// A results folder: one headline run, an evaluated ablation in mazes, an unevaluated one in
-/// rooms, and a flat one.
+/// rooms, a flat one, and one evaluated on the worlds of another config.
 fn fixture(name: &str) -> std::path::PathBuf {
     let root = common::scratch("ablations", name);
     let results = root.join("results");
@@ -47,6 +47,13 @@ fn fixture(name: &str) -> std::path::PathBuf {
     );
     run_folder(&results.join("ablations/hrl-trail/rooms"), "agent = \"hrl\"\n", "# Unevaluated | with a bar\n", None, None);
     run_folder(&results.join("ablations/flat-paper-obs/mazes"), "agent = \"flat\"\n", "# The paper's flat observation\n", Some(EVAL), None);
+    run_folder(
+        &results.join("ablations/hrl-old/rooms"),
+        "agent = \"hrl\"\n",
+        "# On older worlds?\n\nEvaluated: `hrlnav eval --env rooms --agent hrl --run . --trials 1000 --json --config configs/worlds-uncalibrated.toml`\n",
+        Some(EVAL),
+        None,
+    );
     root
 }
 
@@ -57,7 +64,7 @@ fn every_run_folder_is_one_row_read_from_its_own_records() {
     let md = write(&root.join("results"), &out).unwrap();
     assert_eq!(fs::read_to_string(&out).unwrap(), md, "the page is written to --out");
     let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| rooms |") || l.starts_with("| mazes |")).collect();
-    assert_eq!(rows.len(), 4, "{md}");
+    assert_eq!(rows.len(), 5, "{md}");
     // Headline first, then rooms before mazes, names sorted within a world.
     assert!(rows[0].starts_with("| rooms | [**hrl/rooms** (headline)](../results/hrl/rooms) | The headline rooms run |"), "{}", rows[0]);
     assert!(rows[0].contains("| L2 sees 16 lidar sectors; safety filter (3 cm) |"), "{}", rows[0]);
@@ -73,6 +80,12 @@ fn every_run_folder_is_one_row_read_from_its_own_records() {
     // The README's eval line names the margin it was deployed behind.
     assert!(rows[3].contains("| L3 sees where it issued its last 8 goals; safety filter at evaluation only (3 cm) |"), "{}", rows[3]);
     assert!(rows[3].ends_with("| 3.82 M | 7298 s |"), "{}", rows[3]);
+    // A run evaluated on other worlds is in a section of its own, after the defaults' rows.
+    assert!(rows[4].starts_with("| rooms | [hrl-old](../results/ablations/hrl-old/rooms) | On older worlds? |"), "{}", rows[4]);
+    let defaults = md.find("\n## On the embedded defaults' worlds\n").expect("the defaults' section");
+    let other = md.find("\n## On the worlds of `configs/worlds-uncalibrated.toml`\n").expect("a section per --config");
+    assert!(defaults < md.find(rows[0]).unwrap() && md.find(rows[3]).unwrap() < other && other < md.find(rows[4]).unwrap(), "{md}");
+    assert_eq!(md.matches("| world | run |").count(), 2, "one table per section: {md}");
 }
 
 #[test]

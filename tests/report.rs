@@ -65,6 +65,8 @@ fn the_table_puts_both_designs_beside_the_paper_and_bolds_only_what_reaches_it()
     assert_eq!(rooms_success[4], "not trained / 0.664");
     assert_eq!(rooms_success[5], "**1.000** [1.000, 1.000] (1 seed) / 0.969");
     assert!(rooms_success[7].starts_with("0.500 [") && rooms_success[7].ends_with("] (1 seed) / 0.969 (short)"), "short: not bold: {}", rooms_success[7]);
+    let intro = md.split("\n\n").nth(1).unwrap();
+    assert!(intro.contains(hrlnav::report::SHORT), "the first paragraph says what \"(short)\" means: {intro}");
     // SPL of a success with path 2 m against a shortest 1 m is 0.5 per success.
     assert!(row(&md, "| rooms | SPL |").contains("| 0.250 ["), "{md}");
     assert!(row(&md, "| mazes | success |").contains("not trained / 0.342"));

@@ -7,7 +7,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Resamples the report draws: enough that the interval's ends move by well under 0.005
 /// between bootstrap seeds.
@@ -17,7 +17,7 @@ pub const RESAMPLES: usize = 2000;
 pub const BOOTSTRAP_SEED: u64 = 36;
 
 /// A figure's point estimate with the ends of its 95 % interval.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Interval {
     /// The mean over seeds of each seed's mean over its trials (not the bootstrap's mean).
     pub mean: f64,

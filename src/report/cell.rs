@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::seeds::Training;
 use crate::eval::bootstrap::{BOOTSTRAP_SEED, Interval, RESAMPLES, stratified_bootstrap};
@@ -35,8 +35,9 @@ pub struct SeedRun {
 }
 
 /// A cell's figures as the mean over its seeds of each seed's figure; success and SPL with
-/// 95 % intervals from the stratified bootstrap over seeds and trials.
-#[derive(Debug, Clone, Serialize)]
+/// 95 % intervals from the stratified bootstrap over seeds and trials. `table.json` holds it
+/// as each cell's `mean`, and [`super::read_table`] reads it back.
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SeedMean {
     pub seeds: usize,
     /// Trials per seed (the first seed's; every seed plays the same trials).

@@ -8,8 +8,11 @@ use super::seeds::Training;
 use crate::eval::Agent;
 use crate::eval::bootstrap::{Interval, RESAMPLES};
 
+/// What "(short)" after the paper's figure means, as the table's first paragraph says it.
+pub const SHORT: &str = "\"(short)\" after the paper's figure: our mean falls short of it";
+
 /// The Markdown table: per column and world, ours beside the paper's, success and SPL; bold
-/// where our mean over seeds reaches the paper's.
+/// where our mean over seeds reaches the paper's, [`SHORT`] where it does not.
 pub fn table_md(cells: &[Cell], command: &str) -> String {
     let mut s = String::from("# Table 1: ours beside the paper's\n\n");
     if let Some(first) = cells.iter().find_map(Cell::first) {
@@ -20,8 +23,8 @@ pub fn table_md(cells: &[Cell], command: &str) -> String {
                 folder `<env>` and the siblings `<env>-seed<k>`, their number in parentheses), else the one evaluation; each with a 95 % interval \
                 [low, high] from a stratified bootstrap over seeds and trials ({RESAMPLES} resamples, fixed RNG seed; with one seed, over its \
                 trials alone). The paper's design is evaluated as the paper built it: its observations only, no safety filter. The \
-                columns beyond the paper add what the Details' column \"beyond the paper\" names. Bold: our mean reaches the paper's; the random \
-                walker, which calibrates the worlds, is not marked. Regenerate with `{command}`.\n\n",
+                columns beyond the paper add what the Details' column \"beyond the paper\" names. Bold: our mean reaches the paper's; {SHORT}; \
+                the random walker, which calibrates the worlds, is not marked. Regenerate with `{command}`.\n\n",
             seed + n as u64 - 1
         );
     }
