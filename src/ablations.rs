@@ -10,6 +10,8 @@
 //! The headline runs `results/{hrl,flat}/<world>/` come first, as the rows to compare with.
 //! Rows evaluated on other worlds than the embedded defaults' (their `--config`) go into a
 //! section of their own per config, so that no table mixes figures from different worlds.
+//! A folder holding a search's record (`space.json`, examples/ray_search.py's) is judged on
+//! validation seeds, not the table's, and lists no row.
 
 use std::path::{Component, Path, PathBuf};
 
@@ -64,6 +66,9 @@ pub fn collect(results: &Path) -> Result<Vec<Row>> {
     let mut ablations = Vec::new();
     for name in sorted_dirs(&root)? {
         for world in sorted_dirs(&name)? {
+            if world.join("space.json").is_file() {
+                continue;
+            }
             let n = file_name(&name);
             ablations.push(read_row(&world, &n, &file_name(&world), false)?);
         }

@@ -89,6 +89,21 @@ fn every_run_folder_is_one_row_read_from_its_own_records() {
 }
 
 #[test]
+fn a_searchs_record_is_no_row() {
+    // examples/ray_search.py's record: judged on validation seeds, with trial folders below.
+    let root = fixture("search");
+    let search = root.join("results/ablations/search-hrl-paper/rooms");
+    fs::create_dir_all(search.join("trials/t0")).unwrap();
+    fs::write(search.join("space.json"), "{}").unwrap();
+    let rows = collect(&root.join("results")).unwrap();
+    assert!(rows.iter().all(|r| r.name != "search-hrl-paper"), "{:?}", rows.iter().map(|r| &r.name).collect::<Vec<_>>());
+    assert_eq!(rows.len(), 5, "the fixture's rows alone");
+    // Without the record's mark the folder is a run, and an incomplete one an error.
+    fs::remove_file(search.join("space.json")).unwrap();
+    assert!(collect(&root.join("results")).is_err());
+}
+
+#[test]
 fn a_folder_without_a_question_or_with_a_broken_eval_json_is_an_error_naming_the_file() {
     let root = fixture("errors");
     let readme = root.join("results/ablations/hrl-trail/rooms/README.md");
