@@ -72,7 +72,7 @@ fn one_and_two_threads_give_identical_rollouts() {
 const TINY_HRL: &str = "agent = \"hrl\"\n[world]\nkind = \"mazes\"\n\
     [train]\nenvs = 8\nsteps = 3000\nseed = 3\ncheckpoint_every = 3000\nlog_every = 1000\n[td3]\nbatch_size = 32\n\
     [hrl]\nl2_lidar_sectors = 16\nl2_target_sectors = true\nl3_target_sectors = 16\nl3_trail = 8\nl3_visits = 5\nl3_frontier = true\n\
-    shield_margin = 0.03\ntest_probability = 0.3\n\
+    shield_margin = 0.03\ntest_probability = 0.3\nissued_beside_hindsight = true\nl1_speed_weight = 0.2\nmax_goals = 30\n\
     [hrl.l1]\nhidden = [16, 16]\nlearning_starts = 200\nhindsight_until = 0.0\nexploration_noise_range = [0.001, 0.4]\n\
     [hrl.l2]\nhidden = [16, 16]\nlearning_starts = 100\nupdates_per_vec_step = 1.5\nbatch_size = 48\nexploration_noise_range = [0.05, 0.3]\n\
     [hrl.l3]\nhidden = [16, 16]\nlearning_starts = 40\n[hrl.p3]\nbatch_size = 16\n";

@@ -56,3 +56,29 @@ fn the_paper_design_configs_spell_the_papers_readings() {
         assert_eq!(cfg.run.td3.gamma, 0.95, "{path}: the paper's discount");
     }
 }
+
+#[test]
+fn hindsight_switches_off_only_once_the_running_reward_has_settled() {
+    // A level every reward passes: the switch-off waits for ~1000 transitions (the running
+    // mean starts at the first one's reward) and the warm-up, then ends hindsight for good.
+    let cfg = RunConfig::from_toml_str(
+        "agent = \"hrl\"\n[train]\nenvs = 4\n\
+         [hrl.l1]\nhidden = [8]\nhindsight_until = -100.0\nlearning_starts = 0\nupdates_per_transition = 0.0\n\
+         [hrl.l2]\nhidden = [8]\n[hrl.l3.learner]\nhidden = [8]\n",
+        "t",
+    )
+    .unwrap();
+    let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
+    let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).unwrap();
+    for _ in 0..100 {
+        t.step().unwrap();
+    }
+    t.log_row();
+    // 400 steps of L1 (plus their hindsight goals) are fewer than 1000 transitions.
+    assert_eq!(t.log.last().map(|r| r.layers[0].hindsight), Some(true));
+    for _ in 0..400 {
+        t.step().unwrap();
+    }
+    t.log_row();
+    assert_eq!(t.log.last().map(|r| r.layers[0].hindsight), Some(false));
+}

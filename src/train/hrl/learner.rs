@@ -20,6 +20,9 @@ pub struct Learner {
     pub credit: f32,
     /// Running mean reward per transition (`None` before the first).
     pub running: Option<f32>,
+    /// Transitions stored since this learner was made (a resumed run counts afresh, its running
+    /// mean restored): the switch-off waits for the running mean to settle.
+    pub stored: u64,
     pub hindsight: bool,
     pub window: LayerWindow,
     /// A frozen layer (`hrl.frozen_lower`) stores nothing and learns nothing.
@@ -45,6 +48,7 @@ impl Learner {
             replay: ReplayBuffer::new(capacity, td3.obs_dim(), td3.act_dim()),
             credit: 0.0,
             running: None,
+            stored: 0,
             hindsight: true,
             window: LayerWindow::default(),
             frozen,
@@ -57,7 +61,7 @@ impl Learner {
     }
 
     /// Stores `t`, owes its updates, and follows the running reward, which ends hindsight
-    /// transitions for good once it passes `hindsight_until`.
+    /// transitions for good once it passes `hindsight_until` (not before it has settled).
     pub fn store(&mut self, t: &Transition) {
         if self.frozen {
             return;
@@ -66,9 +70,13 @@ impl Learner {
         self.credit += self.settings.updates_per_transition;
         self.window.transitions += 1;
         self.window.reward_sum += t.reward as f64;
+        self.stored += 1;
         let r = self.running.map_or(t.reward, |m| m + RUNNING_RATE * (t.reward - m));
         self.running = Some(r);
-        if let Some(level) = self.settings.hindsight_until {
+        // The running mean starts at the first transition's reward, so it says something only
+        // once it has followed about 1 / RUNNING_RATE of them, after the warm-up's random ones.
+        let settled = self.stored >= (1.0 / RUNNING_RATE) as u64 && self.replay.len() >= self.settings.learning_starts;
+        if let Some(level) = self.settings.hindsight_until.filter(|_| settled) {
             self.hindsight &= r < level;
         }
     }
