@@ -14,7 +14,10 @@ reports their success to Tune; ASHA stops the trials in the bottom half of each 
 (``--reduction``). The space is a JSON object of dotted config fields, each a list (a choice
 among its values) or ``{"loguniform": [lo, hi]}`` / ``{"uniform": [lo, hi]}``. The search
 writes every trial's rungs to ``OUT/trials.csv``, a table of them ranked by their last
-validation success to ``OUT/results.md``, and the space to ``OUT/space.json``.
+validation success to ``OUT/results.md`` (``--summarize`` rewrites them from the trial folders,
+as after a search stopped with Ctrl-C), and the space to ``OUT/space.json``. A trial that ran
+every rung deletes its checkpoint; the ones ASHA stopped keep theirs (replay included, 100+ MB
+each), so that a trial can be carried on by hand: delete them when done.
 
 One CPU and one training thread per trial; ``--num-cpus`` trials run at a time.
 """
@@ -107,22 +110,26 @@ def trial(config: dict) -> None:
     (rundir / "checkpoint.bpk").unlink(missing_ok=True)
 
 
-def write_results(results, out: pathlib.Path, fields: list[str]) -> None:
+def write_results(out: pathlib.Path, fields: list[str]) -> None:
+    """The table of every trial's last rung, from the trial folders themselves (so that a
+    search stopped early, or by Ctrl-C, still gets one: `--summarize` rewrites it)."""
     rows = []
-    for r in results:
-        if not r.metrics:
+    for trial in sorted((out / "trials").glob("*/values.json")):
+        values = json.loads(trial.read_text())
+        rungs = [json.loads(line) for line in (trial.parent / "rungs.jsonl").read_text().splitlines()] if (trial.parent / "rungs.jsonl").exists() else []
+        if not rungs:
             continue
-        values = r.config["values"]
-        rows.append([r.metrics.get("rung"), r.metrics.get("val_success"), r.metrics.get("val_spl"), r.metrics.get("val_collision"), r.metrics.get("steps"), r.metrics.get("wall_s")] + [values[f] for f in fields] + [str(r.path)])
-    rows.sort(key=lambda row: (-(row[0] or 0), -(row[1] or 0.0)))
+        last = rungs[-1]
+        rows.append([last["rung"], last["val_success"], last["val_spl"], last["val_collision"], last["steps"], last["wall_s"]] + [values.get(f) for f in fields] + [trial.parent.name])
+    rows.sort(key=lambda row: (-row[0], -row[1]))
     head = ["rungs", "val_success", "val_spl", "val_collision", "steps", "wall_s"] + fields + ["trial"]
     with open(out / "trials.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(head)
         w.writerows(rows)
     fmt = lambda v: f"{v:.3g}" if isinstance(v, float) else str(v)
-    lines = ["| " + " | ".join(head[:-1]) + " |", "|" + " --- |" * (len(head) - 1)]
-    lines += ["| " + " | ".join(fmt(v) for v in row[:-1]) + " |" for row in rows]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in rows]
     (out / "results.md").write_text("\n".join(lines) + "\n")
 
 
@@ -140,7 +147,14 @@ def main() -> None:
     p.add_argument("--out", default="runs/search")
     p.add_argument("--num-cpus", type=int, default=os.cpu_count())
     p.add_argument("--hrlnav", default=HRLNAV_BIN)
+    p.add_argument("--summarize", action="store_true", help="only rewrite OUT's tables from its trial folders")
     args = p.parse_args()
+    space = json.loads(pathlib.Path(args.space).read_text())
+    out = pathlib.Path(args.out).resolve()
+    if args.summarize:
+        write_results(out, sorted(space))
+        print((out / "results.md").read_text())
+        return
 
     import ray
     from ray import tune
@@ -149,8 +163,6 @@ def main() -> None:
 
     with open(args.base, "rb") as f:
         base = tomllib.load(f)
-    space = json.loads(pathlib.Path(args.space).read_text())
-    out = pathlib.Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     (out / "space.json").write_text(json.dumps({"base": args.base, "space": space, "samples": args.samples, "rung_minutes": args.rung_minutes, "rung_steps": args.rung_steps, "rungs": args.rungs, "reduction": args.reduction, "val_trials": args.val_trials, "validation_seed": VALIDATION_SEED}, indent=1) + "\n")
     ray.init(num_cpus=args.num_cpus, include_dashboard=False)
@@ -172,10 +184,8 @@ def main() -> None:
         run_config=tune.RunConfig(name="hrlnav-search", storage_path=str(out / "tune"), verbose=1),
     )
     results = tuner.fit()
-    # Trials ASHA stopped keep their last checkpoint (replay included, 100+ MB): the record stays.
-    for ckpt in (out / "trials").glob("*/run/checkpoint.bpk"):
-        ckpt.unlink()
-    write_results(results, out, sorted(space))
+    del results
+    write_results(out, sorted(space))
     print((out / "results.md").read_text())
     ray.shutdown()
 
