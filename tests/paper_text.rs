@@ -8,6 +8,12 @@ use hrlnav::train::RunTrainer;
 use hrlnav::train::hrl::HrlTrainer;
 use hrlnav::vae::GridKind;
 
+/// A hierarchy's trainer on the CPU with the shipped encoders.
+fn trainer(cfg: RunConfig) -> HrlTrainer {
+    let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
+    HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).unwrap()
+}
+
 /// Episodes ended within `vec_steps` of 4 mazes envs, where only the top layer's budget (if
 /// any) can end them early: collisions do not, and the step limit is far.
 fn episodes_within(vec_steps: usize, max_goals: Option<u32>) -> u64 {
@@ -23,8 +29,7 @@ fn episodes_within(vec_steps: usize, max_goals: Option<u32>) -> u64 {
     )
     .unwrap();
     assert_eq!(cfg.sim.world.kind, WorldKind::Mazes);
-    let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
-    let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).unwrap();
+    let mut t = trainer(cfg);
     for _ in 0..vec_steps {
         t.step().unwrap();
     }
@@ -68,8 +73,7 @@ fn hindsight_switches_off_only_once_the_running_reward_has_settled() {
         "t",
     )
     .unwrap();
-    let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
-    let mut t = HrlTrainer::new(cfg, weights(GridKind::Far), weights(GridKind::Near), &hrlnav::train::device::TrainDevice::cpu()).unwrap();
+    let mut t = trainer(cfg);
     for _ in 0..100 {
         t.step().unwrap();
     }
