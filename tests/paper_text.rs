@@ -78,7 +78,8 @@ fn hindsight_switches_off_only_once_the_running_reward_has_settled() {
         t.step().unwrap();
     }
     t.log_row();
-    // 400 steps of L1 (plus their hindsight goals) are fewer than 1000 transitions.
+    // 400 steps of L1 are fewer than 1000 of its own transitions (its hindsight goals do not
+    // count: they reach their relabelled subgoals by construction).
     assert_eq!(t.log.last().map(|r| r.layers[0].hindsight), Some(true));
     for _ in 0..400 {
         t.step().unwrap();

@@ -18,10 +18,11 @@ pub struct Learner {
     /// Updates owed (fractions of `updates_per_transition` and `updates_per_vec_step`
     /// accumulate).
     pub credit: f32,
-    /// Running mean reward per transition (`None` before the first).
+    /// Running mean reward per transition of the layer's own interactions, hindsight goals
+    /// left out (`None` before the first).
     pub running: Option<f32>,
-    /// Transitions stored since this learner was made (a resumed run counts afresh, its running
-    /// mean restored): the switch-off waits for the running mean to settle.
+    /// Transitions that mean followed since this learner was made (a resumed run counts
+    /// afresh, its running mean restored): the switch-off waits for the mean to settle.
     pub stored: u64,
     pub hindsight: bool,
     pub window: LayerWindow,
@@ -63,15 +64,40 @@ impl Learner {
     /// Stores `t`, owes its updates, and follows the running reward, which ends hindsight
     /// transitions for good once it passes `hindsight_until` (not before it has settled).
     pub fn store(&mut self, t: &Transition) {
+        if self.push(t) {
+            self.follow(t.reward);
+        }
+    }
+
+    pub fn store_all(&mut self, transitions: Vec<Transition>) {
+        transitions.iter().for_each(|t| self.store(t));
+    }
+
+    /// Stores hindsight goals without following their rewards: they reach their relabelled
+    /// goals by construction, so counting them would pass any level early (measured:
+    /// results/ablations/search-hrl-paper/rooms, `switchoff`).
+    pub fn store_relabelled(&mut self, transitions: Vec<Transition>) {
+        transitions.iter().for_each(|t| {
+            self.push(t);
+        });
+    }
+
+    /// Stores `t` in the replay and the window and owes its updates; false for a frozen layer.
+    fn push(&mut self, t: &Transition) -> bool {
         if self.frozen {
-            return;
+            return false;
         }
         self.replay.push(&t.obs, &t.action, &[t.reward], &t.next, &[t.terminal]);
         self.credit += self.settings.updates_per_transition;
         self.window.transitions += 1;
         self.window.reward_sum += t.reward as f64;
+        true
+    }
+
+    /// The running mean of the layer's own interactions' rewards, and the switch-off.
+    fn follow(&mut self, reward: f32) {
         self.stored += 1;
-        let r = self.running.map_or(t.reward, |m| m + RUNNING_RATE * (t.reward - m));
+        let r = self.running.map_or(reward, |m| m + RUNNING_RATE * (reward - m));
         self.running = Some(r);
         // The running mean starts at the first transition's reward, so it says something only
         // once it has followed about 1 / RUNNING_RATE of them, after the warm-up's random ones.
@@ -79,10 +105,6 @@ impl Learner {
         if let Some(level) = self.settings.hindsight_until.filter(|_| settled) {
             self.hindsight &= r < level;
         }
-    }
-
-    pub fn store_all(&mut self, transitions: Vec<Transition>) {
-        transitions.iter().for_each(|t| self.store(t));
     }
 
     /// The updates owed, on `td3`, once the replay holds a batch and the warm-up is over (owed

@@ -414,7 +414,7 @@ fn store_l2(f: &StepFacts, ends: &SpanEnds, zs: usize, spans: &mut [Spans], lear
         let hindsight = learners[Layer::L1].hindsight;
         let relabelled =
             hindsight_goals(Layer::L1, &spans[i].under_subgoal, achieved.position, rule, hindsight, !a.d1, |m| s.l1_obs(achieved, m, f.robot).to_vec());
-        learners[Layer::L1].store_all(relabelled);
+        learners[Layer::L1].store_relabelled(relabelled);
         spans[i].under_goal.push(step);
     }
 }
@@ -443,7 +443,7 @@ fn store_l3(f: &StepFacts, ends: &SpanEnds, spans: &mut [Spans], learners: &mut 
         let rule = GoalRule { threshold: s.goal_threshold, bonus: s.prog_bonus };
         let hindsight = learners[Layer::L2].hindsight;
         let relabelled = hindsight_goals(Layer::L2, &spans[i].under_goal, achieved, rule, hindsight, !a.d2, |m| s.l2_extra(f2(achieved, m)).to_vec());
-        learners[Layer::L2].store_all(relabelled);
+        learners[Layer::L2].store_relabelled(relabelled);
     }
 }
 
