@@ -12,7 +12,7 @@ use crate::eval::{Agent, EvalRequest, SimChoice, StopRule};
 use crate::report::ReportRequest;
 use crate::rl::train::Td3Request;
 use crate::train::Start;
-use crate::train::p3::TrainP3Request;
+use crate::train::p3::{ThresholdRule, TrainP3Request};
 use crate::vae::GridKind;
 use crate::vae::command::{TrainVaeRequest, VaeEvalRequest};
 
@@ -261,9 +261,29 @@ enum Command {
         /// Range those returns are cut to, m.
         #[arg(long, default_value_t = 1.0)]
         target_range: f32,
-        /// Leave out the far latent (the paper's input): the target's returns alone.
+        /// Leave out the far latent (the paper's input): the other inputs alone.
         #[arg(long)]
         no_far_latent: bool,
+        /// The near latent (L2's external observation, the paper's input) joins its inputs:
+        /// the near grid's cells are 0.125 m, the far grid's 0.31 m.
+        #[arg(long)]
+        near_latent: bool,
+        /// The near grid's central SIDE × SIDE cells (both channels, as they are) join its
+        /// inputs: the paper's observation, though the paper's `p3` reads a latent (0: none).
+        #[arg(long, default_value_t = 0)]
+        near_cells: usize,
+        /// Width of its hidden layer; defaults to the run's `hrl.p3.hidden`.
+        #[arg(long)]
+        hidden: Option<usize>,
+        /// Collect as `eval --stop p3` deploys the hierarchy: the simulator does not stop the
+        /// robot at the target, and an episode ends once it leaves the reach distance again.
+        #[arg(long)]
+        drive_through: bool,
+        /// What its threshold is chosen for on the validation episodes: the best F1 of its
+        /// decisions on every observation, or the most episodes whose first firing is within
+        /// reach (the success where it stops them, `eval --stop p3`).
+        #[arg(long, value_enum, default_value_t = ThresholdRule::F1)]
+        threshold_for: ThresholdRule,
         #[arg(long, default_value_t = 1000)]
         episodes: usize,
         /// First training seed: away from validation's (2000000) and the table's (1000000).
@@ -429,10 +449,43 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", summary.table());
             }
         }
-        Command::TrainP3 { run, target_sectors, target_range, no_far_latent, episodes, seed, validation_episodes, validation_seed, updates, envs, dry_run } => {
+        Command::TrainP3 {
+            run,
+            target_sectors,
+            target_range,
+            no_far_latent,
+            near_latent,
+            near_cells,
+            hidden,
+            drive_through,
+            threshold_for,
+            episodes,
+            seed,
+            validation_episodes,
+            validation_seed,
+            updates,
+            envs,
+            dry_run,
+        } => {
             let far_latent = !no_far_latent;
-            let req =
-                TrainP3Request { run, target_sectors, target_range, far_latent, episodes, seed, validation_episodes, validation_seed, updates, envs, dry_run };
+            let req = TrainP3Request {
+                run,
+                target_sectors,
+                target_range,
+                far_latent,
+                near_latent,
+                near_cells,
+                hidden,
+                drive_through,
+                threshold_for,
+                episodes,
+                seed,
+                validation_episodes,
+                validation_seed,
+                updates,
+                envs,
+                dry_run,
+            };
             println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?);
         }
         Command::Fig4 { runs } => println!("{}\n{}: written", crate::fig4::write(&runs)?, runs.join("fig4.png").display()),

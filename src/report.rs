@@ -104,15 +104,28 @@ pub fn beyond_paper(run: &RunSections, deployed: Option<f32>) -> String {
 }
 
 /// What a detector trained after the fact (`hrlnav train-p3`, the run's `p3.bpk`) adds:
-/// it decides only where `p3` ends the episodes.
+/// it decides only where `p3` ends the episodes. The far and the near latents are the
+/// paper's; the near grid's cells read without an encoder and the target's returns are not.
 pub fn p3_beyond_paper(p3: &P3Settings) -> Option<String> {
-    let returns = match p3.target_sectors {
-        0 => return None,
-        1 => "the target's nearest return".to_string(),
-        k => format!("the target's returns in {k} sectors"),
+    let mut seen = Vec::new();
+    if p3.near_cells > 0 {
+        seen.push(format!("the near grid's central {0} × {0} cells", p3.near_cells));
+    }
+    match p3.target_sectors {
+        0 => {}
+        1 => seen.push("the target's nearest return".to_string()),
+        k => seen.push(format!("the target's returns in {k} sectors")),
+    }
+    if seen.is_empty() {
+        return None;
+    }
+    let latent = match (p3.far_latent, p3.near_latent) {
+        (false, false) => " instead of the far latent",
+        (true, false) => " beside the far latent",
+        (false, true) => " beside the near latent",
+        (true, true) => " beside the far and near latents",
     };
-    let latent = if p3.far_latent { " beside the far latent" } else { " instead of the far latent" };
-    Some(format!("p3 (retrained by train-p3) sees {returns}{latent}"))
+    Some(format!("p3 (retrained by train-p3) sees {}{latent}", seen.join(" and ")))
 }
 
 /// What `hrlnav report` evaluates and where it writes.

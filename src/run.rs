@@ -399,7 +399,7 @@ impl RunFolder {
         }
         agent.p3.restore(&file.reader, false).with_context(ctx)?;
         if let Some((file, settings)) = self.trained_p3()? {
-            agent.p3 = P3::new(settings, agent.far.latent(), device, 0);
+            agent.p3 = P3::new(settings, agent.far.latent(), agent.near.latent(), device, 0);
             agent.p3.restore(&file.reader, false).with_context(|| format!("cannot load {}", file.path.display()))?;
         }
         Ok(HrlPolicy::new(agent))

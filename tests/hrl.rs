@@ -312,7 +312,7 @@ fn a_layers_own_gamma_replaces_td3_gamma_for_that_layer_only() {
 #[test]
 fn p3_learns_to_tell_reached_from_not_reached() {
     let cfg = RunConfig::from_toml_str("agent = \"hrl\"\n", "t").unwrap();
-    let mut p3 = P3::new(cfg.run.hrl.p3.clone(), 8, &burn::tensor::Device::flex(), 1);
+    let mut p3 = P3::new(cfg.run.hrl.p3.clone(), 8, 4, &burn::tensor::Device::flex(), 1);
     let mut rng = common::rng(5);
     // "Reached" latents have a positive first coordinate, the others a negative one.
     let mut sample = |n: usize| {

@@ -72,8 +72,13 @@ fn a_p3_trained_after_the_fact_is_named_beyond_the_paper() {
     assert_eq!(p3_beyond_paper(&paper), None, "the paper's p3: the far latent alone");
     let nearest = hrlnav::agent::hrl::P3Settings { target_sectors: 1, far_latent: false, ..paper.clone() };
     assert_eq!(p3_beyond_paper(&nearest).unwrap(), "p3 (retrained by train-p3) sees the target's nearest return instead of the far latent");
-    let sectors = hrlnav::agent::hrl::P3Settings { target_sectors: 4, ..paper };
+    let sectors = hrlnav::agent::hrl::P3Settings { target_sectors: 4, ..paper.clone() };
     assert_eq!(p3_beyond_paper(&sectors).unwrap(), "p3 (retrained by train-p3) sees the target's returns in 4 sectors beside the far latent");
+    // The near latent is L2's observation, the paper's input: nothing to name.
+    let near = hrlnav::agent::hrl::P3Settings { near_latent: true, far_latent: false, ..paper.clone() };
+    assert_eq!(p3_beyond_paper(&near), None, "the near latent is the paper's");
+    let cells = hrlnav::agent::hrl::P3Settings { near_cells: 12, far_latent: false, ..paper };
+    assert_eq!(p3_beyond_paper(&cells).unwrap(), "p3 (retrained by train-p3) sees the near grid's central 12 × 12 cells instead of the far latent");
 }
 
 #[test]

@@ -116,8 +116,8 @@ fn l3_sees_the_far_grid_packed_and_p3_the_frozen_latent() {
     let mut expected = Vec::new();
     pack_grid(&obs.far_rows(&[1]), 64, &mut expected);
     assert_eq!(rows[..expected.len()], expected[..]);
-    let p3 = agent.p3.l3_inputs(&agent.far, &obs, 1, &rows, &agent.observations[2]);
-    assert_eq!(p3, agent.p3.encode_inputs(&agent.far, &obs, &[1]));
+    let p3 = agent.p3.l3_inputs(&agent.far, &agent.near, &obs, 1, &rows, &agent.observations[2]);
+    assert_eq!(p3, agent.p3.encode_inputs(&agent.far, &agent.near, &obs, &[1]));
 }
 
 const TINY: &str = "agent = \"hrl\"\n[world]\nkind = \"rooms\"\n\

@@ -42,6 +42,10 @@ pub enum Feature {
     FarGrid { side: usize },
     /// The near grid's frozen VAE latent, `z` floats (the paper's L2).
     NearLatent { z: usize },
+    /// The near grid's central `side × side` cells as they are, the occupancy channel then
+    /// the target's ([`near_cells`]): the paper's observation without its encoder (`p3` with
+    /// `hrl.p3.near_cells`; the paper's `p3` reads a latent).
+    NearCells { side: usize },
     /// The flat agent's current velocity (measured by odometry) and last command, over the
     /// robot's limits: `[v, ω, v_cmd, ω_cmd]` (the paper's).
     Velocities,
@@ -142,6 +146,7 @@ impl Feature {
         match self {
             Feature::FarLatent { z } | Feature::NearLatent { z } => *z,
             Feature::FarGrid { side } => *side * *side / CELLS_PER_FLOAT,
+            Feature::NearCells { side } => 2 * *side * *side,
             Feature::Velocities => 4,
             Feature::LidarSectors(s) | Feature::TargetSectors(s) => s.sectors,
             Feature::Trail(t) => 2 * t.len,
@@ -176,6 +181,9 @@ impl Feature {
                 })?;
                 ensure(v.cell > 0.0, || "field `hrl.l3.observation.visit_cell` must be > 0".into())
             }
+            Feature::NearCells { side } => {
+                ensure(side.is_multiple_of(2), || format!("field `hrl.p3.near_cells` ({side}) must be even: a window centred on the robot"))
+            }
             Feature::FarGrid { side } => ensure((side * side).is_multiple_of(CELLS_PER_FLOAT), || {
                 format!("field `hrl.l3.train_encoder` needs a far grid of a multiple of {CELLS_PER_FLOAT} cells (`grids.far.size` = {side})")
             }),
@@ -205,11 +213,25 @@ impl Feature {
             Feature::Visits(v) => Description::Part(format!("{subject} a {s} × {s} map of where it issued goals ({} m cells)", v.cell, s = v.side)),
             Feature::Recurrent { hidden } => Description::Part(format!("{subject} through a GRU of {hidden} units")),
             Feature::FarGrid { .. } => Description::Part(format!("{subject} the far grid through an encoder it keeps training")),
+            Feature::NearCells { side } => Description::Part(format!("{subject} the near grid's central {side} × {side} cells, not a latent")),
             Feature::Frontier(_) => Description::Part(format!(
                 "{subject} the first goal range of its path to the nearest frontier of its own lidar map, or to the target once seen"
             )),
             _ => return None,
         })
+    }
+}
+
+/// Appends the central `side × side` cells of `grid` `[2, S, S]`, channel by channel, row by
+/// row: the cells within `side / 2` cells of the robot, which stands at the grid's centre.
+pub fn near_cells(grid: &[f32], side: usize, out: &mut Vec<f32>) {
+    let s = ((grid.len() / 2) as f64).sqrt() as usize;
+    assert!(2 * s * s == grid.len() && side <= s, "the near grid's central {side} × {side} cells: a grid of {} floats has no such window", grid.len());
+    let lo = (s - side) / 2;
+    for channel in grid.chunks_exact(s * s) {
+        for r in lo..lo + side {
+            out.extend_from_slice(&channel[r * s + lo..r * s + lo + side]);
+        }
     }
 }
 
@@ -279,6 +301,8 @@ pub struct Row<'a> {
     pub latent: &'a [f32],
     /// Its far grid `[2, S, S]` ([`Feature::FarGrid`]).
     pub grid: &'a [f32],
+    /// Its near grid `[2, S, S]` ([`Feature::NearCells`]).
+    pub near_grid: &'a [f32],
     /// Its scan, `[B]` each.
     pub ranges: &'a [f32],
     pub hits: &'a [u32],
@@ -335,6 +359,7 @@ impl ObsLayout {
             match f {
                 Feature::FarLatent { .. } | Feature::NearLatent { .. } => out.extend_from_slice(row.latent),
                 Feature::FarGrid { side } => pack_grid(row.grid, *side, out),
+                Feature::NearCells { side } => near_cells(row.near_grid, *side, out),
                 Feature::Velocities => {
                     let robot = row.robot.expect("the flat agent's velocities need its robot");
                     let odo = row.odometry;

@@ -68,7 +68,7 @@ impl HrlAgent {
         };
         Self {
             td3: [learner(Layer::L1), learner(Layer::L2), l3],
-            p3: P3::new(settings.p3.clone(), far.latent(), device, layer_seed(4)),
+            p3: P3::new(settings.p3.clone(), far.latent(), near.latent(), device, layer_seed(4)),
             bounds: action_bounds(&robot),
             observations,
             settings,

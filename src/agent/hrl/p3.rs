@@ -39,9 +39,21 @@ pub struct P3Settings {
     /// `p3`, sees the far latent alone.
     #[serde(default)]
     pub target_sectors: usize,
-    /// Whether it sees the far latent (the paper's input).
+    /// Whether it sees the far latent (the paper's `p3`: L3's observation).
     #[serde(default = "default_true")]
     pub far_latent: bool,
+    /// Whether it sees the near latent too, after the far one: L2's external observation, so
+    /// still the paper's input. Its grid's 0.125 m cells (the far grid's are 0.31 m) end the
+    /// far latent's false positives beyond a metre of the pole, though not those just outside
+    /// the reach distance (docs/experiments.md). False (the default) for detectors before it.
+    #[serde(default)]
+    pub near_latent: bool,
+    /// A departure from the paper's `p3`, which reads a latent, though not from its inputs:
+    /// the near grid's central `near_cells × near_cells` cells as they are, both channels,
+    /// after the latents; 0 (the default) for none. The near VAE's 16 floats blur where
+    /// the pole lies within a cell; the cells keep it.
+    #[serde(default)]
+    pub near_cells: usize,
     /// Range those returns are cut to, m: reaching is decided within a metre.
     #[serde(default = "default_p3_target_range")]
     pub target_range: f32,
@@ -62,17 +74,27 @@ impl P3Settings {
             "fields `hrl.p3.hidden`, `batch_size` (>= 2), `update_every` and `buffer_size` must be positive"
         );
         anyhow::ensure!((0.0..=1.0).contains(&self.threshold), "field `hrl.p3.threshold` must be in [0, 1]");
-        anyhow::ensure!(self.far_latent || self.target_sectors > 0, "fields `hrl.p3.far_latent` and `target_sectors` leave p3 no input");
-        self.layout(0).validate()
+        anyhow::ensure!(
+            self.far_latent || self.near_latent || self.near_cells > 0 || self.target_sectors > 0,
+            "fields `hrl.p3.far_latent`, `near_latent`, `near_cells` and `target_sectors` leave p3 no input"
+        );
+        self.layout(0, 0).validate()
     }
 
-    /// Its inputs, over a far latent of `far_z` floats: the far latent (the paper's; with
-    /// `far_latent`), then the target's returns in `target_sectors` sectors cut to
-    /// `target_range` (none for 0).
-    pub fn layout(&self, far_z: usize) -> ObsLayout {
+    /// Its inputs, over latents of `far_z` and `near_z` floats: the far latent (with
+    /// `far_latent`), the near latent (with `near_latent`), both the paper's; the near grid's
+    /// central cells (`near_cells`); then, beyond the paper, the target's returns in
+    /// `target_sectors` sectors cut to `target_range` (none for 0).
+    pub fn layout(&self, far_z: usize, near_z: usize) -> ObsLayout {
         let mut features = Vec::new();
         if self.far_latent {
             features.push(Feature::FarLatent { z: far_z });
+        }
+        if self.near_latent {
+            features.push(Feature::NearLatent { z: near_z });
+        }
+        if self.near_cells > 0 {
+            features.push(Feature::NearCells { side: self.near_cells });
         }
         if self.target_sectors > 0 {
             features.push(Feature::TargetSectors(Sectors::new(self.target_sectors, self.target_range, "hrl.p3.target_sectors", "hrl.p3.target_range")));
@@ -82,12 +104,17 @@ impl P3Settings {
 }
 
 /// `p3`: the probability that an observation shows the target reached, one hidden layer
-/// over its inputs ([`P3Settings::layout`]: the paper's far latent, and beyond it the target's
-/// returns), trained with class-balanced batches (reaching is rare).
+/// over its inputs ([`P3Settings::layout`]: the paper's far and near latents, the near grid's
+/// cells, and beyond the paper the target's returns), trained with class-balanced batches
+/// (reaching is rare).
 pub struct P3 {
     cfg: P3Settings,
     /// What it sees.
     pub layout: ObsLayout,
+    /// Its features after the latents (the near grid's cells, the target's returns), which
+    /// [`ObsLayout::write`] writes from the observation; the latents come from two encoders,
+    /// which one `Row` cannot hold.
+    scan: ObsLayout,
     /// On the autodiff device.
     net: MlpStack,
     optim: ModuleOptimizer,
@@ -95,13 +122,14 @@ pub struct P3 {
 }
 
 impl P3 {
-    /// A fresh `p3` over far latents of `far_z` floats.
-    pub fn new(cfg: P3Settings, far_z: usize, device: &Device, seed: u64) -> Self {
+    /// A fresh `p3` over far latents of `far_z` floats and near latents of `near_z`.
+    pub fn new(cfg: P3Settings, far_z: usize, near_z: usize, device: &Device, seed: u64) -> Self {
         let device = device.clone().inner();
         let mut rng = Pcg64Mcg::seed_from_u64(seed);
-        let layout = cfg.layout(far_z);
+        let layout = cfg.layout(far_z, near_z);
+        let scan = ObsLayout { features: layout.features.iter().filter(|f| !is_latent(f)).cloned().collect() };
         let net = MlpStack::new(1, &[layout.dim(), cfg.hidden, 1], &mut rng, &device.clone().autodiff());
-        Self { optim: AdamConfig::new().init(), net, layout, cfg, device }
+        Self { optim: AdamConfig::new().init(), net, layout, scan, cfg, device }
     }
 
     pub fn settings(&self) -> &P3Settings {
@@ -118,33 +146,44 @@ impl P3 {
         self.layout.dim()
     }
 
-    /// Its input rows `[R, dim]` for rows `rows` of `obs`, encoding their far grids with `far`
-    /// only where it sees the far latent.
-    pub fn encode_inputs(&self, far: &GridEncoder, obs: &Observations, rows: &[usize]) -> Vec<f32> {
-        let sees_latent = self.layout.features.iter().any(|f| matches!(f, Feature::FarLatent { .. }));
-        let latents = if sees_latent { far.encode_rows(obs, rows) } else { Vec::new() };
-        self.inputs(obs, rows, &latents)
+    /// Its input rows `[R, dim]` for rows `rows` of `obs`, encoding their grids with `far`
+    /// and `near` only where it sees their latents.
+    pub fn encode_inputs(&self, far: &GridEncoder, near: &GridEncoder, obs: &Observations, rows: &[usize]) -> Vec<f32> {
+        let far_latents = if self.cfg.far_latent { far.encode_rows(obs, rows) } else { Vec::new() };
+        let near_latents = if self.cfg.near_latent { near.encode_rows(obs, rows) } else { Vec::new() };
+        self.inputs(obs, rows, &far_latents, &near_latents)
     }
 
     /// Its input row for row `i` of `obs`, where L3 observed `l3_row` there: the far latent is
-    /// taken from L3's row where L3 sees it, encoded with `far` otherwise.
-    pub fn l3_inputs(&self, far: &GridEncoder, obs: &Observations, i: usize, l3_row: &[f32], l3: &ObsLayout) -> Vec<f32> {
+    /// taken from L3's row where L3 sees it, encoded with `far` otherwise; the near latent is
+    /// encoded with `near` where it sees it.
+    pub fn l3_inputs(&self, far: &GridEncoder, near: &GridEncoder, obs: &Observations, i: usize, l3_row: &[f32], l3: &ObsLayout) -> Vec<f32> {
         match l3.features[0] {
-            Feature::FarLatent { z } => self.inputs(obs, &[i], &l3_row[..z]),
-            _ => self.encode_inputs(far, obs, &[i]),
+            Feature::FarLatent { z } => {
+                let near_latent = if self.cfg.near_latent { near.encode_rows(obs, &[i]) } else { Vec::new() };
+                self.inputs(obs, &[i], if self.cfg.far_latent { &l3_row[..z] } else { &[] }, &near_latent)
+            }
+            _ => self.encode_inputs(far, near, obs, &[i]),
         }
     }
 
-    /// Its input rows `[R, dim]` for rows `rows` of `obs`, whose far latents are `latents`
-    /// `[R, z]` (empty where it does not see them).
-    pub fn inputs(&self, obs: &Observations, rows: &[usize], latents: &[f32]) -> Vec<f32> {
+    /// Its input rows `[R, dim]` for rows `rows` of `obs`, whose far latents are `far` `[R,
+    /// z_far]` and near latents `near` `[R, z_near]` (each empty where it does not see them).
+    pub fn inputs(&self, obs: &Observations, rows: &[usize], far: &[f32], near: &[f32]) -> Vec<f32> {
         let mut out = Vec::with_capacity(rows.len() * self.dim());
-        let (b, z) = (obs.beams, latents.len() / rows.len().max(1));
+        let b = obs.beams;
+        let (zf, zn) = (far.len() / rows.len().max(1), near.len() / rows.len().max(1));
+        let grids = if self.cfg.near_cells > 0 { obs.near_rows(rows) } else { Vec::new() };
+        let g = grids.len() / rows.len().max(1);
         for (k, &i) in rows.iter().enumerate() {
-            let mut row =
-                Row { latent: &latents[k * z..(k + 1) * z], ranges: &obs.ranges[i * b..(i + 1) * b], hits: &obs.hits[i * b..(i + 1) * b], ..Row::default() };
-            self.layout.write(&mut row, &mut out);
+            // The order of `P3Settings::layout`: far latent, near latent, then the scan's features.
+            out.extend_from_slice(&far[k * zf..(k + 1) * zf]);
+            out.extend_from_slice(&near[k * zn..(k + 1) * zn]);
+            let (ranges, hits, near_grid) = (&obs.ranges[i * b..(i + 1) * b], &obs.hits[i * b..(i + 1) * b], &grids[k * g..(k + 1) * g]);
+            let mut row = Row { ranges, hits, near_grid, ..Row::default() };
+            self.scan.write(&mut row, &mut out);
         }
+        assert_eq!(out.len(), rows.len() * self.dim(), "p3's inputs: latents given that it does not see, or of the wrong width");
         out
     }
 
@@ -200,6 +239,10 @@ impl P3 {
         }
         Ok(())
     }
+}
+
+fn is_latent(f: &Feature) -> bool {
+    matches!(f, Feature::FarLatent { .. } | Feature::NearLatent { .. })
 }
 
 /// Counts of `p3`'s decisions against the ground truth.

@@ -68,7 +68,7 @@ impl HrlPolicy {
         let rows: Vec<usize> = (0..obs.n).filter(|&i| !held.get(i).copied().unwrap_or(false)).collect();
         // Every row goes through p3's net, as one batch of all of them, whatever is held: a
         // row's probability must not depend on the rows beside it.
-        let all = scatter(&p3.encode_inputs(&self.agent.far, obs, &rows), p3.dim(), &rows, obs.n);
+        let all = scatter(&p3.encode_inputs(&self.agent.far, &self.agent.near, obs, &rows), p3.dim(), &rows, obs.n);
         let mut fired = p3.fires(&all);
         for (f, _) in fired.iter_mut().zip(held).filter(|(_, h)| **h) {
             *f = false;

@@ -260,6 +260,14 @@ impl Observations {
         }
     }
 
+    /// The near grids `[R, 2, S, S]` of rows `rows`, on the host, as [`Self::far_rows`].
+    pub fn near_rows(&self, rows: &[usize]) -> Vec<f32> {
+        match &self.device {
+            Some(d) if !rows.is_empty() => select_rows(&d.near, rows).into_data().try_into_vec::<f32>().expect("f32 grids"),
+            _ => rows.iter().flat_map(|&i| &self.near[i * self.near_floats..(i + 1) * self.near_floats]).copied().collect(),
+        }
+    }
+
     /// A copy of row `k` alone.
     pub fn row(&self, k: usize) -> Observations {
         let mut o = Observations { beams: self.beams, far_floats: self.far_floats, near_floats: self.near_floats, ..Default::default() };

@@ -214,7 +214,7 @@ impl HrlTrainer {
         if !running.is_empty() && s.p3.negatives_per_step > 0 {
             let t_encode = Instant::now();
             let rows: Vec<usize> = (0..s.p3.negatives_per_step).map(|_| running[rng.random_range(0..running.len())]).collect();
-            p3.add(&agent.p3, &agent.p3.encode_inputs(&agent.far, out.obs, &rows), false);
+            p3.add(&agent.p3, &agent.p3.encode_inputs(&agent.far, &agent.near, out.obs, &rows), false);
             window.encode_s += t_encode.elapsed().as_secs_f64();
         }
 
@@ -236,7 +236,7 @@ impl HrlTrainer {
         let d3 = agent.observations[Layer::L3].dim();
         for (k, &i) in ends.goal_rows.iter().enumerate() {
             if let Some(info) = out.info[i] {
-                let inputs = agent.p3.l3_inputs(&agent.far, &next, i, &ends.l3_obs[k * d3..(k + 1) * d3], &agent.observations[Layer::L3]);
+                let inputs = agent.p3.l3_inputs(&agent.far, &agent.near, &next, i, &ends.l3_obs[k * d3..(k + 1) * d3], &agent.observations[Layer::L3]);
                 p3.add(&agent.p3, &inputs, info.success);
             }
         }
@@ -288,7 +288,7 @@ impl HrlTrainer {
             self.spans[i].goal = Pending { obs: l3_obs.to_vec(), action: goals.action[k * a3..(k + 1) * a3].to_vec(), ..Default::default() };
             self.spans[i].under_goal.clear();
             let a = &self.agent;
-            self.p3.add(&a.p3, &a.p3.l3_inputs(&a.far, obs, i, l3_obs, &a.observations[Layer::L3]), false);
+            self.p3.add(&a.p3, &a.p3.l3_inputs(&a.far, &a.near, obs, i, l3_obs, &a.observations[Layer::L3]), false);
         }
         for (k, &i) in subgoals.rows.iter().enumerate() {
             self.spans[i].subgoal = Pending {
