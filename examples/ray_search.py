@@ -105,9 +105,11 @@ def trial(config: dict) -> None:
         row = {"rung": rung, "val_success": e["success"], "val_spl": e["spl"], "val_collision": e["collision"], "steps": stop["step"], "wall_s": stop["wall_s"]}
         with open(out / "rungs.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
+        if rung == config["rungs"]:
+            # A trial that ran every rung keeps its checkpoint for nothing: the search keeps its
+            # record. Before the report: Tune may end the trial inside its last one.
+            (rundir / "checkpoint.bpk").unlink(missing_ok=True)
         tune.report(row)
-    # A trial that ran every rung keeps its checkpoint for nothing: the search keeps its record.
-    (rundir / "checkpoint.bpk").unlink(missing_ok=True)
 
 
 def write_results(out: pathlib.Path, fields: list[str]) -> None:

@@ -44,4 +44,10 @@ def test_a_two_trial_search_judges_every_rung_on_validation_seeds(root, tmp_path
         assert [r["rung"] for r in rungs] == list(range(1, len(rungs) + 1))
         assert all(r["steps"] > 0 for r in rungs), "each rung trains on"
         assert "learning_rate = " in (trial / "sweep.toml").read_text()
-        assert not (trial / "run" / "checkpoint.bpk").exists(), "the search keeps the record, not the replay"
+        if len(rungs) == 2:
+            assert not (trial / "run" / "checkpoint.bpk").exists(), "a trial that ran every rung keeps its record, not its replay"
+    # The tables are the trial folders' own: rewriting them gives the same.
+    before = (tmp_path / "out" / "results.md").read_text()
+    again = subprocess.run(cmd + ["--summarize"], capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert (tmp_path / "out" / "results.md").read_text() == before
