@@ -114,7 +114,10 @@ fn a_cell_of_three_seeds_shows_their_mean_with_an_interval_and_a_row_per_seed() 
     }
     // The budget line: 15, 16 and 17 min.
     assert!(
-        md.contains("- rooms, every seed: 15–17 min, threads not recorded. By column: hierarchical, paper's design: 3 seeds, 15–17 min, threads not recorded."),
+        md.contains(concat!(
+            "- rooms, every seed: 15–17 min, threads not recorded. ",
+            "By column: hierarchical, paper's design: 3 seeds, 15–17 min, threads not recorded."
+        )),
         "{md}"
     );
     // The bands: the mean over seeds, the trials of one seed.
