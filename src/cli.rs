@@ -12,7 +12,7 @@ use crate::eval::{Agent, EvalRequest, SimChoice, StopRule};
 use crate::report::ReportRequest;
 use crate::rl::train::Td3Request;
 use crate::train::Start;
-use crate::train::p3::{ThresholdRule, TrainP3Request};
+use crate::train::p3::TrainP3Request;
 use crate::vae::GridKind;
 use crate::vae::command::{TrainVaeRequest, VaeEvalRequest};
 
@@ -250,58 +250,7 @@ enum Command {
     /// Trains a hierarchy's target detector `p3` again on what the frozen hierarchy sees
     /// (src/train/p3.rs) and writes it to the run folder's `p3.bpk`, which replaces the one in
     /// `policy.bpk`; prints its precision and recall on the validation episodes.
-    TrainP3 {
-        /// The hierarchy's run folder.
-        #[arg(long)]
-        run: PathBuf,
-        /// Beyond the paper: the target's nearest return in this many sectors of the scan joins
-        /// the far latent (0: the far latent alone, the paper's inputs).
-        #[arg(long, default_value_t = 1)]
-        target_sectors: usize,
-        /// Range those returns are cut to, m.
-        #[arg(long, default_value_t = 1.0)]
-        target_range: f32,
-        /// Leave out the far latent (the paper's input): the other inputs alone.
-        #[arg(long)]
-        no_far_latent: bool,
-        /// The near latent (L2's external observation, the paper's input) joins its inputs:
-        /// the near grid's cells are 0.125 m, the far grid's 0.31 m.
-        #[arg(long)]
-        near_latent: bool,
-        /// The near grid's central SIDE × SIDE cells (both channels, as they are) join its
-        /// inputs: the paper's observation, though the paper's `p3` reads a latent (0: none).
-        #[arg(long, default_value_t = 0)]
-        near_cells: usize,
-        /// Width of its hidden layer; defaults to the run's `hrl.p3.hidden`.
-        #[arg(long)]
-        hidden: Option<usize>,
-        /// Collect as `eval --stop p3` deploys the hierarchy: the simulator does not stop the
-        /// robot at the target, and an episode ends once it leaves the reach distance again.
-        #[arg(long)]
-        drive_through: bool,
-        /// What its threshold is chosen for on the validation episodes: the best F1 of its
-        /// decisions on every observation, or the most episodes whose first firing is within
-        /// reach (the success where it stops them, `eval --stop p3`).
-        #[arg(long, value_enum, default_value_t = ThresholdRule::F1)]
-        threshold_for: ThresholdRule,
-        #[arg(long, default_value_t = 1000)]
-        episodes: usize,
-        /// First training seed: away from validation's (2000000) and the table's (1000000).
-        #[arg(long, default_value_t = 3_000_000)]
-        seed: u64,
-        #[arg(long, default_value_t = 300)]
-        validation_episodes: usize,
-        #[arg(long, default_value_t = 2_000_000)]
-        validation_seed: u64,
-        /// Adam steps of `hrl.p3.batch_size` samples, half of them positive.
-        #[arg(long, default_value_t = 20_000)]
-        updates: usize,
-        #[arg(long, default_value_t = 64)]
-        envs: usize,
-        /// Measure only; do not write `p3.bpk`.
-        #[arg(long)]
-        dry_run: bool,
-    },
+    TrainP3(TrainP3Request),
     /// The paper's Fig. 4 (the top layer trained alone, src/fig4.rs): `<runs>/fig4.png` and
     /// `<runs>/table.md` from the run folders `<runs>/<setup>/<world>/seed<k>/`.
     Fig4 {
@@ -450,45 +399,7 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", summary.table());
             }
         }
-        Command::TrainP3 {
-            run,
-            target_sectors,
-            target_range,
-            no_far_latent,
-            near_latent,
-            near_cells,
-            hidden,
-            drive_through,
-            threshold_for,
-            episodes,
-            seed,
-            validation_episodes,
-            validation_seed,
-            updates,
-            envs,
-            dry_run,
-        } => {
-            let far_latent = !no_far_latent;
-            let req = TrainP3Request {
-                run,
-                target_sectors,
-                target_range,
-                far_latent,
-                near_latent,
-                near_cells,
-                hidden,
-                drive_through,
-                threshold_for,
-                episodes,
-                seed,
-                validation_episodes,
-                validation_seed,
-                updates,
-                envs,
-                dry_run,
-            };
-            println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?);
-        }
+        Command::TrainP3(req) => println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?),
         Command::Fig4 { runs } => println!("{}\n{}: written", crate::fig4::write(&runs)?, runs.join("fig4.png").display()),
         Command::Report { results, trials, seed, out, shield_margin } => {
             let table = crate::report::run(&ReportRequest { results, trials, seed, out: out.clone(), shield_margin })?;

@@ -34,39 +34,58 @@ use crate::run::{RunFolder, save_p3};
 use crate::sim::{Action, Arrival};
 use crate::vae::{GridEncoder, GridKind};
 
-/// What `hrlnav train-p3` trains, on what, and how.
-#[derive(Debug, Clone)]
+/// What `hrlnav train-p3` trains, on what, and how: its command line.
+#[derive(Debug, Clone, clap::Args)]
 pub struct TrainP3Request {
     /// The hierarchy's run folder.
+    #[arg(long)]
     pub run: PathBuf,
-    /// `hrl.p3.target_sectors` and `target_range` of the new detector.
+    /// Beyond the paper: the target's nearest return in this many sectors of the scan joins
+    /// the far latent (0: the far latent alone, the paper's inputs).
+    #[arg(long, default_value_t = 1)]
     pub target_sectors: usize,
+    /// Range those returns are cut to, m.
+    #[arg(long, default_value_t = 1.0)]
     pub target_range: f32,
-    /// `hrl.p3.far_latent`: whether it sees the far latent too.
-    pub far_latent: bool,
-    /// `hrl.p3.near_latent`: whether it sees the near latent (L2's, the paper's input) too.
+    /// Leave out the far latent (the paper's input): the other inputs alone.
+    #[arg(long)]
+    pub no_far_latent: bool,
+    /// The near latent (L2's external observation, the paper's input) joins its inputs:
+    /// the near grid's cells are 0.125 m, the far grid's 0.31 m.
+    #[arg(long)]
     pub near_latent: bool,
-    /// `hrl.p3.near_cells`: the near grid's central cells it sees (0: none).
+    /// The near grid's central SIDE × SIDE cells (both channels, as they are) join its
+    /// inputs: the paper's observation, though the paper's `p3` reads a latent (0: none).
+    #[arg(long, default_value_t = 0)]
     pub near_cells: usize,
-    /// Width of its hidden layer; `None`: the run's `hrl.p3.hidden`.
+    /// Width of its hidden layer; defaults to the run's `hrl.p3.hidden`.
+    #[arg(long)]
     pub hidden: Option<usize>,
-    /// Collect as `eval --stop p3` deploys it: the simulator does not stop the robot at the
-    /// target, so that its samples hold every observation within reach on the way through
-    /// (an episode ends once the robot leaves the reach distance again).
+    /// Collect as `eval --stop p3` deploys the hierarchy: the simulator does not stop the
+    /// robot at the target, and an episode ends once it leaves the reach distance again.
+    #[arg(long)]
     pub drive_through: bool,
-    /// Episodes whose observations it learns from, seeds `seed + i` per env.
-    pub episodes: usize,
-    pub seed: u64,
-    /// Episodes it is judged on (and its threshold chosen), from `validation_seed`.
-    pub validation_episodes: usize,
-    pub validation_seed: u64,
-    /// Adam steps of `p3.batch_size` samples, half of them positive.
-    pub updates: usize,
-    /// Parallel envs while collecting.
-    pub envs: usize,
-    /// What its threshold is chosen for on the validation episodes.
+    /// What its threshold is chosen for on the validation episodes: the best F1 of its
+    /// decisions on every observation, or the most episodes whose first firing is within
+    /// reach (the success where it stops them, `eval --stop p3`).
+    #[arg(long, value_enum, default_value_t = ThresholdRule::F1)]
     pub threshold_for: ThresholdRule,
-    /// Report only; `p3.bpk` is not written.
+    #[arg(long, default_value_t = 1000)]
+    pub episodes: usize,
+    /// First training seed: away from validation's (2000000) and the table's (1000000).
+    #[arg(long, default_value_t = 3_000_000)]
+    pub seed: u64,
+    #[arg(long, default_value_t = 300)]
+    pub validation_episodes: usize,
+    #[arg(long, default_value_t = 2_000_000)]
+    pub validation_seed: u64,
+    /// Adam steps of `hrl.p3.batch_size` samples, half of them positive.
+    #[arg(long, default_value_t = 20_000)]
+    pub updates: usize,
+    #[arg(long, default_value_t = 64)]
+    pub envs: usize,
+    /// Measure only; do not write `p3.bpk`.
+    #[arg(long)]
     pub dry_run: bool,
 }
 
@@ -309,7 +328,7 @@ pub fn train_p3(req: &TrainP3Request) -> Result<P3Report> {
     let settings = P3Settings {
         target_sectors: req.target_sectors,
         target_range: req.target_range,
-        far_latent: req.far_latent,
+        far_latent: !req.no_far_latent,
         near_latent: req.near_latent,
         near_cells: req.near_cells,
         hidden: req.hidden.unwrap_or(base.hidden),
