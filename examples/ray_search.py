@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import importlib.util
 import json
 import os
 import pathlib
@@ -37,8 +38,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from ray_sweep import HRLNAV_BIN, ROOT, merge, nested  # noqa: E402
 
 # The project's config writer, read from its file so that the search needs no built package.
-_spec = __import__("importlib.util").util.spec_from_file_location("hrlnav_config", ROOT / "python" / "hrlnav" / "config.py")
-_config = __import__("importlib.util").util.module_from_spec(_spec)
+_spec = importlib.util.spec_from_file_location("hrlnav_config", ROOT / "python" / "hrlnav" / "config.py")
+_config = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_config)
 
 VALIDATION_SEED = 2_000_000
@@ -68,13 +69,14 @@ def trial_config(base: dict, values: dict) -> dict:
     return cfg
 
 
-def run(cmd: list[str], log: pathlib.Path) -> subprocess.CompletedProcess:
+def run(cmd: list[str], log: pathlib.Path, capture: bool = False) -> subprocess.CompletedProcess:
+    """``cmd`` on one thread, its output appended to ``log`` (its stdout returned with ``capture``)."""
     with open(log, "a") as f:
         f.write("$ " + " ".join(cmd) + "\n")
         f.flush()
         # One thread per trial, evaluation included (it has no --threads).
         env = {**os.environ, "RAYON_NUM_THREADS": "1"}
-        return subprocess.run(cmd, stdout=subprocess.PIPE if cmd[1] == "eval" else f, stderr=f, text=True, check=False, env=env)
+        return subprocess.run(cmd, stdout=subprocess.PIPE if capture else f, stderr=f, text=True, check=False, env=env)
 
 
 def trial(config: dict) -> None:
@@ -97,7 +99,7 @@ def trial(config: dict) -> None:
         if run(cmd, log).returncode != 0:
             raise RuntimeError(f"hrlnav train failed; see {log}")
         ev = [hrlnav, "eval", "--agent", agent, "--run", str(rundir), "--trials", str(config["val_trials"]), "--seed", str(VALIDATION_SEED), "--json"]
-        done = run(ev, log)
+        done = run(ev, log, capture=True)
         if done.returncode != 0:
             raise RuntimeError(f"hrlnav eval failed; see {log}")
         e = json.loads(done.stdout)

@@ -271,7 +271,9 @@ fn a_further_seed_needs_a_seed_of_its_own_and_its_cells_recipe_before_anything_i
 
 #[test]
 fn training_budgets_are_read_from_metrics_and_the_readmes_command() {
-    use hrlnav::report::seeds::{last_step_and_wall, threads_from_readme, threads_from_stops};
+    use hrlnav::report::seeds::{last_step_and_wall, threads_from_readme};
+    // The threads of a stops.json's last stop (what the report reads before a README).
+    let threads_from_stops = |text: &str| hrlnav::train::stop::parse(text).map(|stops| stops.last().and_then(|s| s.threads));
     let stops =
         r#"[{"reason": "minutes", "step": 5, "wall_s": 60.0, "minutes": 1.0}, {"reason": "steps", "step": 9, "wall_s": 99.0, "minutes": null, "threads": 1}]"#;
     assert_eq!(threads_from_stops(stops).unwrap(), Some(1), "the last stop's");

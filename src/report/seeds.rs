@@ -88,12 +88,7 @@ impl Training {
             seed: folder.cfg.run.train.seed,
             steps: last.map(|l| l.0),
             wall_s: last.map(|l| l.1),
-            threads: match read("stops.json")?
-                .map(|text| threads_from_stops(&text))
-                .transpose()
-                .with_context(|| format!("{}", folder.dir.join("stops.json").display()))?
-                .flatten()
-            {
+            threads: match crate::train::stop::read(&folder.dir)?.last().and_then(|s| s.threads) {
                 Some(n) => Some(n),
                 None => read("README.md")?.and_then(|text| threads_from_readme(&text)),
             },
@@ -111,12 +106,6 @@ pub fn last_step_and_wall(csv: &str) -> Option<(u64, f64)> {
     let row = lines.rfind(|l| !l.trim().is_empty())?;
     let cells: Vec<&str> = row.split(',').collect();
     Some((cells.get(step)?.trim().parse().ok()?, cells.get(wall)?.trim().parse().ok()?))
-}
-
-/// The threads of the last stop of a `stops.json`; `None` where it does not record them.
-pub fn threads_from_stops(text: &str) -> Result<Option<usize>> {
-    let stops: Vec<crate::train::stop::StopRecord> = serde_json::from_str(text).context("not a list of stops")?;
-    Ok(stops.last().and_then(|s| s.threads))
 }
 
 /// `N` of `--threads N` in the paragraph of a run README that starts `Trained:` (the command

@@ -96,14 +96,25 @@ pub fn interrupted() -> bool {
     INTERRUPTED.get().is_some_and(|f| f.load(Ordering::SeqCst))
 }
 
+/// The stops a `stops.json` lists.
+pub fn parse(text: &str) -> serde_json::Result<Vec<StopRecord>> {
+    serde_json::from_str(text)
+}
+
+/// The stops of the run folder `dir` (none before its first).
+pub fn read(dir: &Path) -> Result<Vec<StopRecord>> {
+    let path = dir.join(STOPS_FILE);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => parse(&text).with_context(|| format!("{} is not a list of stops", path.display())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(e).with_context(|| format!("cannot read {}", path.display())),
+    }
+}
+
 /// Appends `stop` to the run folder's `stops.json` (written atomically).
 pub fn record(dir: &Path, stop: StopRecord) -> Result<()> {
     let path = dir.join(STOPS_FILE);
-    let mut stops: Vec<StopRecord> = match std::fs::read_to_string(&path) {
-        Ok(text) => serde_json::from_str(&text).with_context(|| format!("{} is not a list of stops", path.display()))?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
-        Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
-    };
+    let mut stops = read(dir)?;
     stops.push(stop);
     write_atomic(&path, (serde_json::to_string_pretty(&stops)? + "\n").as_bytes())
 }

@@ -221,6 +221,15 @@ pub fn scatter(data: &[f32], width: usize, rows: &[usize], n: usize) -> Vec<f32>
     out
 }
 
+/// Rows `rows` of one grid kind, on the host: from `device` where the grids live there, else
+/// from the `[N, width]` host copy.
+fn grid_rows(host: &[f32], width: usize, device: Option<&burn::Tensor<4>>, rows: &[usize]) -> Vec<f32> {
+    match device {
+        Some(d) if !rows.is_empty() => select_rows(d, rows).into_data().try_into_vec::<f32>().expect("f32 grids"),
+        _ => gather(host, width, rows),
+    }
+}
+
 /// Rows `rows` of `grids` `[N, …]`, in that order, gathered on its device.
 pub fn select_rows(grids: &burn::Tensor<4>, rows: &[usize]) -> burn::Tensor<4> {
     let index = burn::tensor::TensorData::new(rows.iter().map(|&i| i as i64).collect(), [rows.len()]);
@@ -254,18 +263,12 @@ impl Observations {
     /// The far grids `[R, 2, S, S]` of rows `rows`, on the host (read back from the device
     /// where they live there).
     pub fn far_rows(&self, rows: &[usize]) -> Vec<f32> {
-        match &self.device {
-            Some(d) if !rows.is_empty() => select_rows(&d.far, rows).into_data().try_into_vec::<f32>().expect("f32 grids"),
-            _ => rows.iter().flat_map(|&i| &self.far[i * self.far_floats..(i + 1) * self.far_floats]).copied().collect(),
-        }
+        grid_rows(&self.far, self.far_floats, self.device.as_ref().map(|d| &d.far), rows)
     }
 
     /// The near grids `[R, 2, S, S]` of rows `rows`, on the host, as [`Self::far_rows`].
     pub fn near_rows(&self, rows: &[usize]) -> Vec<f32> {
-        match &self.device {
-            Some(d) if !rows.is_empty() => select_rows(&d.near, rows).into_data().try_into_vec::<f32>().expect("f32 grids"),
-            _ => rows.iter().flat_map(|&i| &self.near[i * self.near_floats..(i + 1) * self.near_floats]).copied().collect(),
-        }
+        grid_rows(&self.near, self.near_floats, self.device.as_ref().map(|d| &d.near), rows)
     }
 
     /// A copy of row `k` alone.

@@ -346,7 +346,7 @@ fn store_l1(f: &StepFacts, issued: &Issued, before: &[Motion], spans: &mut [Span
         let progress = r_prog(a.prog1_before, a.prog1_after, e.subgoal.position.length().max(s.subgoal_threshold), a.d1, s.prog_bonus);
         // The speed the odometry saw over the step.
         let speed = (e.sub_motion.translation - before[i].translation).length() / f.robot.dt;
-        let speed_term = if s.l1_speed_weight > 0.0 { r_speed(speed, e.subgoal.velocity, s.l1_speed_weight, f.robot) } else { 0.0 };
+        let speed_term = r_speed(speed, e.subgoal.velocity, s.l1_speed_weight, f.robot);
         let action = &l1.action[a1 * i..a1 * (i + 1)];
         let end = SpanEnd {
             obs: &l1.obs[d1 * i..d1 * (i + 1)],
