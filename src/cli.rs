@@ -278,6 +278,11 @@ enum Command {
         /// margin, m (the random walker stays as it is).
         #[arg(long)]
         shield_margin: Option<f32>,
+        /// Take a seed's evaluation from the last report (`trials/<name>.json`) where the files
+        /// its run deploys from and the trials are unchanged, instead of running it again; the
+        /// evaluation is then the earlier build's.
+        #[arg(long)]
+        reuse_evaluations: bool,
     },
     /// The ablation table: one row per run folder under `RESULTS/ablations/<name>/<world>/`
     /// (and the headline runs), read from each folder's README, config, eval.json and metrics.
@@ -401,8 +406,8 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::TrainP3(req) => println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?),
         Command::Fig4 { runs } => println!("{}\n{}: written", crate::fig4::write(&runs)?, runs.join("fig4.png").display()),
-        Command::Report { results, trials, seed, out, shield_margin } => {
-            let table = crate::report::run(&ReportRequest { results, trials, seed, out: out.clone(), shield_margin })?;
+        Command::Report { results, trials, seed, out, shield_margin, reuse_evaluations } => {
+            let table = crate::report::run(&ReportRequest { results, trials, seed, out: out.clone(), shield_margin, reuse_evaluations })?;
             println!("{table}\n{}: written, with the evaluations in {}", out.display(), out.with_extension("json").display());
         }
         Command::Ablations { results, out } => println!("{}\n{}: written", crate::ablations::write(&results, &out)?, out.display()),

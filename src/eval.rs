@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::agent::Policy;
 use crate::agent::frontier::FrontierExplorer;
@@ -253,7 +253,7 @@ fn mean(xs: impl ExactSizeIterator<Item = f64>) -> f64 {
 pub const DISTANCE_BANDS: [f32; 5] = [0.0, 5.0, 10.0, 15.0, 20.0];
 
 /// Trials whose geodesic start–target distance lies in `[from_m, to_m)`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct DistanceBand {
     pub from_m: f32,
     /// `None` for the last, open band.
@@ -287,7 +287,7 @@ fn by_distance(episodes: &[EpisodeInfo]) -> Vec<DistanceBand> {
 }
 
 /// One row of the results table.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Summary {
     pub agent: String,
     pub env: String,

@@ -5,6 +5,7 @@
 mod cell;
 mod columns;
 mod read;
+pub mod reuse;
 pub mod seeds;
 mod table;
 
@@ -23,6 +24,7 @@ use crate::config::WorldKind;
 use crate::eval::{Agent, EvalRequest, SimChoice, StopRule, Summary, evaluate_episodes};
 use crate::fsutil::write_atomic;
 use crate::run::{AgentKind, RunFolder, RunSections};
+use crate::sim::EpisodeInfo;
 use seeds::{SeedFolder, Training, check_same_recipe, seed_folders};
 
 /// What the run sections `run` add to the paper's design of their agent, in words, with
@@ -92,6 +94,9 @@ pub struct ReportRequest {
     /// with this margin, m (the paper's design, the random walker and the explorer stay as
     /// they are).
     pub shield_margin: Option<f32>,
+    /// Take a seed's evaluation from the last report where the files its run deploys from and
+    /// the trials asked are the same ([`reuse`]), instead of running it again.
+    pub reuse_evaluations: bool,
 }
 
 /// `hrlnav report`: evaluates every column in both world families on the same trials, in the
@@ -214,10 +219,19 @@ fn evaluate_seed(req: &ReportRequest, plan: &CellPlan, seed: Option<&(SeedFolder
     let run = seed.map(|(s, _)| s.dir.clone());
     let index = seed.map_or(0, |(s, _)| s.index);
     let tag = if index == 0 { String::new() } else { format!("-seed{index}") };
-    let eval = |stop: StopRule, csv: String| {
+    let eval = |stop: StopRule, csv: String| -> Result<(Summary, Vec<EpisodeInfo>)> {
         let p3 = if stop == StopRule::P3 { ", p3 stopping it" } else { "" };
+        let csv = req.out.with_file_name("trials").join(csv);
+        let stop_name = if stop == StopRule::P3 { "p3" } else { "simulator" };
+        let key = reuse::EvalKey::new(run.as_deref(), col.agent.name(), world.name(), req.trials, req.seed, plan.margin, stop_name)?;
+        if req.reuse_evaluations
+            && let Some((kept, episodes)) = reuse::kept(&csv, &key)?
+        {
+            eprintln!("report: {}{tag} in {}{p3}: the evaluation of {} again", col.label, world.name(), kept.evaluated_at);
+            return Ok((kept.summary, episodes));
+        }
         eprintln!("report: evaluating {}{tag} in {}{p3}", col.label, world.name());
-        evaluate_episodes(&EvalRequest {
+        let (summary, episodes) = evaluate_episodes(&EvalRequest {
             agent: col.agent,
             sim: SimChoice { env: Some(world), task_defaults: true, ..Default::default() },
             run: run.clone(),
@@ -225,12 +239,14 @@ fn evaluate_seed(req: &ReportRequest, plan: &CellPlan, seed: Option<&(SeedFolder
             seed: req.seed,
             envs: None,
             png: None,
-            trials_csv: Some(req.out.with_file_name("trials").join(csv)),
+            trials_csv: Some(csv.clone()),
             failures: None,
             shield_margin: plan.margin,
             stop,
             quiet: false,
-        })
+        })?;
+        reuse::keep(&csv, key, &summary)?;
+        Ok((summary, episodes))
     };
     let (summary, episodes) = eval(StopRule::Simulator, format!("{}-{}{tag}.csv", col.key, world.name()))?;
     let (p3_stop, p3_episodes) = if col.agent == Agent::Hrl {

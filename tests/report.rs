@@ -178,7 +178,14 @@ fn a_paper_design_run_that_adds_anything_is_refused_before_it_is_evaluated() {
     let dir = results.join("hrl-paper/rooms");
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("config.toml"), "agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\n").unwrap();
-    let req = hrlnav::report::ReportRequest { results: results.clone(), trials: Some(1), seed: None, out: results.join("table.md"), shield_margin: Some(0.03) };
+    let req = hrlnav::report::ReportRequest {
+        results: results.clone(),
+        trials: Some(1),
+        seed: None,
+        out: results.join("table.md"),
+        shield_margin: Some(0.03),
+        reuse_evaluations: false,
+    };
     let err = format!("{:#}", hrlnav::report::run(&req).unwrap_err());
     assert!(err.contains("hrl-paper/rooms: the paper's design adds nothing, but this run has: L2 sees 16 lidar sectors"), "{err}");
     assert!(!results.join("table.md").exists());
@@ -256,7 +263,14 @@ fn a_further_seed_needs_a_seed_of_its_own_and_its_cells_recipe_before_anything_i
             std::fs::create_dir_all(results.join(dir)).unwrap();
             std::fs::write(results.join(dir).join("config.toml"), text).unwrap();
         }
-        let req = hrlnav::report::ReportRequest { results: results.clone(), trials: Some(1), seed: None, out: results.join("table.md"), shield_margin: None };
+        let req = hrlnav::report::ReportRequest {
+            results: results.clone(),
+            trials: Some(1),
+            seed: None,
+            out: results.join("table.md"),
+            shield_margin: None,
+            reuse_evaluations: false,
+        };
         let err = format!("{:#}", hrlnav::report::run(&req).unwrap_err());
         assert!(!results.join("trials").exists(), "nothing was evaluated: {err}");
         std::fs::remove_dir_all(&results).unwrap();
@@ -285,7 +299,7 @@ fn training_budgets_are_read_from_metrics_and_the_readmes_command() {
     assert_eq!(last_step_and_wall("step,wall_s\n"), None, "no row");
     let readme = "# A run\n\nTrained: `hrlnav train --config c.toml --out r\n--threads 1` (the\nshipped encoders)\n\nLater: --threads 4\n";
     assert_eq!(threads_from_readme(readme), Some(1));
-    assert_eq!(threads_from_readme("Trained: `scripts/paper-runs.sh`\n\nbench --threads 2\n"), None, "only the Trained: paragraph counts");
+    assert_eq!(threads_from_readme("Trained: `scripts/cell-runs.sh`\n\nbench --threads 2\n"), None, "only the Trained: paragraph counts");
     assert_eq!(threads_from_readme("no command\n"), None);
 }
 
@@ -307,7 +321,14 @@ fn the_report_evaluates_every_seed_k_sibling_on_the_same_trials() {
     let train = text.find("\n[train]\n").expect("a [train] table");
     let seed = train + text[train..].find("\nseed = 0\n").expect("train.seed = 0");
     std::fs::write(&config, format!("{}\nseed = 1\n{}", &text[..seed], &text[seed + "\nseed = 0\n".len()..])).unwrap();
-    let req = hrlnav::report::ReportRequest { results: results.clone(), trials: Some(1), seed: None, out: results.join("table.md"), shield_margin: None };
+    let req = hrlnav::report::ReportRequest {
+        results: results.clone(),
+        trials: Some(1),
+        seed: None,
+        out: results.join("table.md"),
+        shield_margin: None,
+        reuse_evaluations: false,
+    };
     let md = hrlnav::report::run(&req).unwrap();
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(results.join("table.json")).unwrap()).unwrap();
     for world in ["rooms", "lab"] {
