@@ -38,7 +38,8 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
         f"A training seed of the cell [{LABELS[column]} in {world}]({up}/results/table.md#{column}-{world}) of Table 1; "
         f"`hrlnav report` evaluates it on the table's 1000 trials and writes `eval.json` here.",
         "",
-        f"Config: [`{config}`]({up}/{config}) as resolved in [`config.toml`](config.toml), with `train.seed` = {cfg['train']['seed']}.",
+        f"Config: [`{config}`]({up}/{config}) as resolved in [`config.toml`](config.toml), with `train.seed` = {cfg['train']['seed']}; "
+        "the config's comments say why it sets what it sets.",
         "",
         f"Trained: `THREADS={','.join(map(str, threads)) or '?'} scripts/cell-runs.sh \"{spec}\"` "
         f"(`hrlnav train --minutes` sessions of {sessions} minutes, the world's budget of {budget:g} minutes; "
