@@ -1,10 +1,14 @@
 """Stable-Baselines3's TD3 on hrlnav's flat task, through ``hrlnav.sb3.VecEnv``.
 
     python examples/sb3_td3.py --world rooms --envs 8 --steps 100000 --out results/sb3-td3/rooms
+    python examples/sb3_td3.py --observation latent --steps 40960 --out results/sb3-td3/rooms-latent
 
-The policy is SB3's ``MultiInputPolicy`` over the far grid, flattened (2 x 64 x 64 floats),
-and the executed velocity: the flat agent's inputs without our VAE, which SB3 has no place
-for. Everything else is SB3's TD3 defaults but the learning start (10,000 transitions, as
+With ``--observation raw`` the policy is SB3's ``MultiInputPolicy`` over the far grid,
+flattened (2 x 64 x 64 floats), and the executed velocity: the flat agent's inputs without
+our VAE. With ``--observation latent`` it is an ``MlpPolicy`` over exactly our flat agent's
+input (``hrlnav.VectorEnv(observation="latent")``: the shipped far VAE's latent, the measured
+velocity and the last command, encoded in Rust), so that the two trainers differ only in
+their code. Everything else is SB3's TD3 defaults but the learning start (10,000 transitions, as
 our flat trainer's), the network ([256, 256], ours) and the replay (50,000 transitions: SB3
 keeps each transition's two far grids, 64 KiB, so its default million would need 61 GiB). Writes ``curve.csv`` (env steps, wall
 seconds, success rate and mean return over the episodes since the last row) and
@@ -62,13 +66,13 @@ def write_rows(path: pathlib.Path, rows) -> None:
     os.replace(tmp, path)
 
 
-def evaluate(model, world: str, trials: int, seed: int) -> dict:
+def evaluate(model, world: str, trials: int, seed: int, observation: str) -> dict:
     """The deterministic policy's first episode in each of ``trials`` envs seeded from ``seed``."""
-    envs = hrlnav.VectorEnv(trials, world=world, backend="cpu")
+    envs = hrlnav.VectorEnv(trials, world=world, backend="cpu", observation=observation)
     obs, _ = envs.reset(seed=seed)
     done = [None] * trials
     while any(d is None for d in done):
-        action, _ = model.predict({k: obs[k] for k in KEYS}, deterministic=True)
+        action, _ = model.predict(obs if observation == "latent" else {k: obs[k] for k in KEYS}, deterministic=True)
         obs, _, _, _, infos = envs.step(action)
         for i in np.flatnonzero(infos.get("_success", np.zeros(trials, bool))):
             if done[i] is None:
@@ -83,6 +87,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--log-every", type=int, default=5000)
+    p.add_argument("--observation", choices=("raw", "latent"), default="raw")
     p.add_argument("--buffer", type=int, default=50_000, help="transitions (a far grid is 32 KiB, stored twice)")
     p.add_argument("--eval-trials", type=int, default=200)
     p.add_argument("--eval-seed", type=int, default=2_000_000, help="validation seeds by default (the table's are 1000000...)")
@@ -90,10 +95,11 @@ def main() -> None:
     args = p.parse_args()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    venv = VecEnv(args.envs, world=args.world, seed=args.seed, backend="cpu", keys=KEYS)
+    latent = args.observation == "latent"
+    venv = VecEnv(args.envs, world=args.world, seed=args.seed, backend="cpu", keys=None if latent else KEYS, observation=args.observation)
     noise = NormalActionNoise(np.zeros(2), 0.1 * np.ones(2))
     model = TD3(
-        "MultiInputPolicy",
+        "MlpPolicy" if latent else "MultiInputPolicy",
         venv,
         action_noise=noise,
         learning_starts=10_000,
@@ -105,8 +111,8 @@ def main() -> None:
     started = time.perf_counter()
     model.learn(total_timesteps=args.steps, callback=Curve(out / "curve.csv", args.log_every, started))
     wall = time.perf_counter() - started
-    result = {"agent": "sb3-td3", "world": args.world, "envs": args.envs, "steps": args.steps, "train_wall_s": wall}
-    result.update(evaluate(model, args.world, args.eval_trials, args.eval_seed))
+    result = {"agent": "sb3-td3", "observation": args.observation, "world": args.world, "envs": args.envs, "steps": args.steps, "train_wall_s": wall}
+    result.update(evaluate(model, args.world, args.eval_trials, args.eval_seed, args.observation))
     (out / "eval.json").write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result))
 

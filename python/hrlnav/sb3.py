@@ -19,9 +19,18 @@ class VecEnv(_SB3VecEnv):
     ``TimeLimit.truncated``, ``is_success`` and how the episode went."""
 
     def __init__(self, num_envs: int, keys: Optional[Sequence[str]] = None, **kwargs: Any):
-        """``kwargs`` are ``hrlnav.VectorEnv``'s (``world``, ``config``, ``seed``, ``backend``)."""
+        """``kwargs`` are ``hrlnav.VectorEnv``'s (``world``, ``config``, ``seed``, ``backend``,
+        ``observation``, ``latents``, ``encoders``)."""
         self.venv = VectorEnv(num_envs, autoreset_mode="same_step", **kwargs)
         full = self.venv.single_observation_space
+        if not isinstance(full, spaces.Dict):
+            # observation="latent": one array, nothing to choose from.
+            if keys is not None:
+                raise ValueError("keys choose among the raw observations; observation='latent' is one array")
+            self.keys = None
+            super().__init__(num_envs, full, self.venv.single_action_space)
+            self._actions: Optional[np.ndarray] = None
+            return
         self.keys = list(keys) if keys is not None else list(full.spaces)
         missing = [k for k in self.keys if k not in full.spaces]
         if missing:
@@ -30,8 +39,8 @@ class VecEnv(_SB3VecEnv):
         super().__init__(num_envs, observation_space, self.venv.single_action_space)
         self._actions: Optional[np.ndarray] = None
 
-    def _keep(self, obs: dict) -> dict:
-        return {k: obs[k] for k in self.keys}
+    def _keep(self, obs):
+        return obs if self.keys is None else {k: obs[k] for k in self.keys}
 
     def reset(self):
         seed = self._seeds[0] if self._seeds and self._seeds[0] is not None else None

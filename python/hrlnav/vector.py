@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from hrlnav._native import Sim
+from hrlnav._native import Latents, Sim
 from hrlnav.config import config_text
 
 
@@ -41,6 +41,31 @@ def observation_space(sim: Sim) -> spaces.Dict:
     )
 
 
+OBSERVATIONS = ("raw", "latent")
+
+
+def features(sim: Sim, observation: str, latents: str, encoders: Optional[str]) -> Optional[Latents]:
+    """The encoders behind ``observation="latent"`` (None for "raw"): the far latent alone
+    (``latents="far"``) or the far and near ones (``"far+near"``), from the run folder
+    ``encoders`` or the shipped VAEs."""
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation must be one of {OBSERVATIONS}, not {observation!r}")
+    if latents not in ("far", "far+near"):
+        raise ValueError(f"latents must be far or far+near, not {latents!r}")
+    if observation == "raw":
+        if encoders is not None or latents != "far":
+            raise ValueError("latents and encoders choose the features of observation='latent'")
+        return None
+    return Latents(sim, latents == "far+near", None if encoders is None else str(encoders))
+
+
+def latent_space(latents: Latents) -> spaces.Box:
+    """One env's ``observation="latent"``: ``[mu_far | v/v_max, omega/omega_max measured |
+    v/v_max, omega/omega_max commanded | mu_near]`` (the paper's flat agent's inputs, and the
+    middle layer's near latent with ``latents="far+near"``); unbounded, as the VAE's means are."""
+    return spaces.Box(-np.inf, np.inf, (latents.dim,), np.float32)
+
+
 def _autoreset_mode(mode: Union[str, AutoresetMode]) -> AutoresetMode:
     """``AutoresetMode`` of "next_step", "same_step" (or Gymnasium's own spellings)."""
     if isinstance(mode, AutoresetMode):
@@ -52,6 +77,20 @@ def _autoreset_mode(mode: Union[str, AutoresetMode]) -> AutoresetMode:
     if mode in by_value:
         return by_value[mode]
     raise ValueError(f"autoreset_mode must be next_step or same_step, not {mode!r}")
+
+
+def as_actions(actions, num_envs: int, name: str = "actions") -> np.ndarray:
+    """``actions`` as the simulator takes them, ``[num_envs, 2]`` float32, or a ValueError that
+    names ``name``: numbers only, in that shape. NaN and infinities are refused by the
+    simulator; finite values outside ``[-1, 1]`` are clipped to it (the action space's bounds,
+    as Gymnasium's ``ClipAction`` would)."""
+    try:
+        a = np.asarray(actions, dtype=np.float32)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{name} must be numbers, [{num_envs}, 2]: {e}") from None
+    if a.size != num_envs * 2 or (a.ndim == 2 and a.shape != (num_envs, 2)) or a.ndim > 2:
+        raise ValueError(f"{name} must be [{num_envs}, 2] (or {num_envs * 2} values), got shape {a.shape}")
+    return np.ascontiguousarray(a.reshape(num_envs, 2))
 
 
 def episode_info(final_info: dict, k: int) -> dict:
@@ -76,6 +115,10 @@ class VectorEnv(gymnasium.vector.VectorEnv):
     step that ends an episode say how it went: ``success``, ``collision``, ``timeout``,
     ``steps``, ``return``, ``path_length`` and ``shortest_path`` (m, NaN when not computed).
 
+    ``observation="latent"`` gives, instead of the dict, one float32 array per env: the paper's
+    features (``latent_space``), encoded in Rust by the frozen VAEs, the shipped ones or those
+    of the run folder ``encoders``; ``latents="far+near"`` adds the near latent.
+
     ``step`` releases the GIL while the simulator runs. The observations ``ranges``, ``far``,
     ``near``, ``velocity`` and ``step_odometry`` are views of the simulator's own buffers, two
     of them used in turn: no copy, and valid until the step after next, so that an ``(obs,
@@ -94,6 +137,9 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         backend: str = "auto",
         autoreset_mode: Union[str, AutoresetMode] = "next_step",
         copy: bool = False,
+        observation: str = "raw",
+        latents: str = "far",
+        encoders: Optional[str] = None,
     ):
         mode = _autoreset_mode(autoreset_mode)
         if mode == AutoresetMode.DISABLED:
@@ -103,7 +149,9 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
         self.num_envs = num_envs
         self.world = self._sim.world
-        self.single_observation_space = observation_space(self._sim)
+        self._latents = features(self._sim, observation, latents, encoders)
+        self.observation = observation
+        self.single_observation_space = observation_space(self._sim) if self._latents is None else latent_space(self._latents)
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -143,11 +191,15 @@ class VectorEnv(gymnasium.vector.VectorEnv):
         self.episode_start[:] = True
         return self._copied(obs), {}
 
-    def _copied(self, obs: dict) -> dict:
+    def _copied(self, obs: dict):
+        """What ``obs`` (the simulator's arrays) is handed out as: the features, or the dict
+        (copied if asked)."""
+        if self._latents is not None:
+            return self._latents.observe(obs)
         return {k: v.copy() for k, v in obs.items()} if self.copy else obs
 
     def step(self, actions):
-        actions = np.ascontiguousarray(actions, dtype=np.float32).reshape(self.num_envs, 2)
+        actions = as_actions(actions, self.num_envs)
         mode = self.metadata["autoreset_mode"]
         holds = self._autoreset if mode == AutoresetMode.NEXT_STEP else None
         obs, reward, terminated, truncated, ended, final_obs, final_info = self._sim.step(actions, holds)
@@ -164,8 +216,9 @@ class VectorEnv(gymnasium.vector.VectorEnv):
                 mask = np.zeros(self.num_envs, dtype=np.bool_)
                 mask[ended] = True
                 objects = np.full(self.num_envs, None, dtype=object)
+                rows = self._latents.observe(final_obs) if self._latents is not None else None
                 for k, i in enumerate(ended):
-                    objects[i] = {key: value[k] for key, value in final_obs.items()}
+                    objects[i] = rows[k] if rows is not None else {key: value[k] for key, value in final_obs.items()}
                 infos = {"final_obs": objects, "_final_obs": mask, "final_info": self._batched(final_info, ended), "_final_info": mask.copy()}
             self.episode_start = np.logical_or(terminated, truncated)
         return self._copied(obs), reward, terminated, truncated, infos

@@ -30,6 +30,8 @@ use hrlnav::sim::sensor::gpu::GridReadback;
 use hrlnav::sim::{Action, EpisodeInfo, FinalObservations, StepOutput, VecEnv};
 use hrlnav::world::geometry::wrap_angle;
 
+mod latents;
+
 fn value_error(e: anyhow::Error) -> PyErr {
     PyValueError::new_err(format!("{e:#}"))
 }
@@ -60,7 +62,7 @@ fn load_config(toml: Option<&str>, origin: &str, world: Option<&str>, backend: &
 /// `VectorEnv` builds next-step autoreset on [`Sim::step`]'s `holds`).
 #[pyclass(unsendable, module = "hrlnav._native")]
 pub struct Sim {
-    env: VecEnv,
+    pub(crate) env: VecEnv,
     bounds: ActionBounds,
     /// Each env's odometry since its episode's start, `[x, y, θ]` in the start's frame: the
     /// steps' odometry (noise included) composed.
@@ -128,7 +130,7 @@ fn info_dict<'py>(py: Python<'py>, infos: &[&EpisodeInfo]) -> PyResult<Bound<'py
 }
 
 impl Sim {
-    fn sizes(&self) -> (usize, usize) {
+    pub(crate) fn sizes(&self) -> (usize, usize) {
         let spec = self.env.spec();
         (spec.far.size as usize, spec.near.size as usize)
     }
@@ -307,7 +309,7 @@ pub struct Policy {
 }
 
 /// Host observations from the arrays of [`obs_dict`].
-fn observations(obs: &Bound<'_, PyDict>) -> PyResult<Observations> {
+pub(crate) fn observations(obs: &Bound<'_, PyDict>) -> PyResult<Observations> {
     let get = |key: &str| -> PyResult<PyReadonlyArrayDyn<'_, f32>> {
         obs.get_item(key)?
             .with_context(|| format!("observation `{key}` missing"))
@@ -323,6 +325,18 @@ fn observations(obs: &Bound<'_, PyDict>) -> PyResult<Observations> {
     let hits: PyReadonlyArrayDyn<'_, u8> = obs.get_item("hits")?.context("observation `hits` missing").map_err(value_error)?.extract()?;
     let vec = |a: PyReadonlyArrayDyn<'_, f32>| a.as_array().iter().copied().collect::<Vec<f32>>();
     let (far, near) = (get("far")?, get("near")?);
+    // Sizes that do not fit the scan's N rows would index past them in the agents.
+    let (velocity, odometry) = (get("velocity")?, get("step_odometry")?);
+    for (key, len, per_row) in [("hits", hits.len(), beams), ("velocity", velocity.len(), 2), ("step_odometry", odometry.len(), 3)] {
+        if len != n * per_row {
+            return Err(PyValueError::new_err(format!("observation `{key}` must hold {per_row} values per row of `ranges` ({n} rows), got {len}")));
+        }
+    }
+    for (key, len) in [("far", far.len()), ("near", near.len())] {
+        if n == 0 || len % n != 0 {
+            return Err(PyValueError::new_err(format!("observation `{key}` must be [N, 2, S, S] with N = {n}, got {len} floats")));
+        }
+    }
     let (far_floats, near_floats) = (far.len() / n.max(1), near.len() / n.max(1));
     Ok(Observations {
         n,
@@ -333,8 +347,8 @@ fn observations(obs: &Bound<'_, PyDict>) -> PyResult<Observations> {
         hits: hits.as_array().iter().map(|&h| h as u32).collect(),
         far: vec(far),
         near: vec(near),
-        velocity: vec(get("velocity")?),
-        odometry: vec(get("step_odometry")?),
+        velocity: vec(velocity),
+        odometry: vec(odometry),
         device: None,
     })
 }
@@ -407,5 +421,6 @@ impl Policy {
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Sim>()?;
     m.add_class::<Policy>()?;
+    m.add_class::<latents::Latents>()?;
     Ok(())
 }
