@@ -137,11 +137,34 @@ pub struct TrainSettings {
     /// a collision.
     #[serde(default = "collisions_end_episodes_default")]
     pub collisions_end_episodes: bool,
+    /// Env transitions between validations ([`crate::train::validation`]): the first
+    /// checkpoint after each plays `validate_trials` trials from `validate_seed` as `hrlnav
+    /// eval` would, into `validation.csv`; their time counts neither in `wall_s` nor against
+    /// `--minutes`. 0 (the committed runs): never.
+    #[serde(default)]
+    pub validate_every: u64,
+    #[serde(default = "validate_trials_default")]
+    pub validate_trials: u32,
+    /// The first validation trial's seed; never one of [`TABLE_SEEDS`].
+    #[serde(default = "validate_seed_default")]
+    pub validate_seed: u64,
 }
 
 fn collisions_end_episodes_default() -> bool {
     true
 }
+
+fn validate_trials_default() -> u32 {
+    200
+}
+
+fn validate_seed_default() -> u64 {
+    2_000_000
+}
+
+/// The table's evaluation seeds (`eval.seed` of the embedded defaults and its 1000 trials),
+/// which no validation may touch.
+pub const TABLE_SEEDS: std::ops::Range<u64> = 1_000_000..1_001_000;
 
 /// `[flat]`: the flat agent's reward, as the top layer's: `r_env + r_act`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -251,6 +274,16 @@ impl RunConfig {
         anyhow::ensure!(t.envs > 0, "field `train.envs` must be >= 1");
         anyhow::ensure!(t.checkpoint_every > 0, "field `train.checkpoint_every` must be >= 1");
         anyhow::ensure!(t.log_every > 0, "field `train.log_every` must be >= 1");
+        if t.validate_every > 0 {
+            anyhow::ensure!(t.validate_trials > 0, "field `train.validate_trials` must be >= 1");
+            let end = t.validate_seed.saturating_add(t.validate_trials as u64);
+            anyhow::ensure!(
+                end <= TABLE_SEEDS.start || t.validate_seed >= TABLE_SEEDS.end,
+                "fields `train.validate_seed` and `train.validate_trials` reach the table's seeds {}…{}: validate elsewhere (2000000 is the project's)",
+                TABLE_SEEDS.start,
+                TABLE_SEEDS.end - 1
+            );
+        }
         anyhow::ensure!(s.window > 0, "field `schedule.window` must be >= 1");
         anyhow::ensure!(s.increment > 0.0, "field `schedule.increment` must be > 0");
         anyhow::ensure!((0.0..=1.0).contains(&s.success_threshold), "field `schedule.success_threshold` must be in [0, 1]");

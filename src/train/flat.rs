@@ -305,4 +305,8 @@ impl RunTrainer for FlatTrainer {
     fn wall_s(&self) -> f64 {
         FlatTrainer::wall_s(self)
     }
+
+    fn exclude_wall(&mut self, d: std::time::Duration) {
+        self.started += d;
+    }
 }

@@ -8,6 +8,7 @@ pub mod hac;
 pub mod hrl;
 pub mod p3;
 pub mod stop;
+pub mod validation;
 
 use std::collections::VecDeque;
 use std::path::Path;
@@ -43,7 +44,7 @@ pub enum Start<'a> {
 /// runs get the shipped encoders. The learners run on `device` (the run's `train.device` if
 /// `None`), which the run's config.toml then records.
 pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: Option<DeviceKind>) -> Result<Trained> {
-    let budget = Budget::new(minutes)?;
+    let mut budget = Budget::new(minutes)?;
     stop::stop_on_signals()?;
     let far = || crate::vae::shipped_weights(GridKind::Far).to_vec();
     let open = |cfg: &mut RunConfig| -> Result<TrainDevice> {
@@ -56,8 +57,8 @@ pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: Optio
             let mut run = RunFolder::open(dir)?;
             let device = open(&mut run.cfg)?;
             match run.cfg.run.agent {
-                AgentKind::Flat => train_with_progress(FlatTrainer::resume(run, &device)?, dir, steps, &budget),
-                AgentKind::Hrl => train_with_progress(HrlTrainer::resume(run, &device)?, dir, steps, &budget),
+                AgentKind::Flat => train_with_progress(FlatTrainer::resume(run, &device)?, dir, steps, &mut budget),
+                AgentKind::Hrl => train_with_progress(HrlTrainer::resume(run, &device)?, dir, steps, &mut budget),
             }
         }
         Start::Fresh { config, out, seed } => {
@@ -68,10 +69,10 @@ pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: Optio
             }
             let device = open(&mut cfg)?;
             match cfg.run.agent {
-                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), &device)?, out, steps, &budget),
+                AgentKind::Flat => train_with_progress(FlatTrainer::new(cfg, far(), &device)?, out, steps, &mut budget),
                 AgentKind::Hrl => {
                     let near = crate::vae::shipped_weights(GridKind::Near).to_vec();
-                    train_with_progress(HrlTrainer::new(cfg, far(), near, &device)?, out, steps, &budget)
+                    train_with_progress(HrlTrainer::new(cfg, far(), near, &device)?, out, steps, &mut budget)
                 }
             }
         }
@@ -118,7 +119,7 @@ impl std::fmt::Display for Trained {
 
 /// Trains to `steps` (default: the config's) with a progress bar that shows each new metrics
 /// row (printed to stderr instead where there is no terminal).
-fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<u64>, budget: &Budget) -> Result<Trained> {
+fn train_with_progress<T: RunTrainer>(mut trainer: T, dir: &Path, steps: Option<u64>, budget: &mut Budget) -> Result<Trained> {
     if let Some(steps) = steps {
         // An end before the checkpoint would be written into config.toml while the run's
         // checkpoint stands past it (a resume with --steps 3580000 of a run at 3.6 M did so).
@@ -198,7 +199,28 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
     let policy = Writer::new(f.policy).with_metadata("format", f.policy_format).into_bytes().context("cannot encode the policy")?;
     write_atomic(&dir.join(POLICY_FILE), &policy)?;
     write_atomic(&dir.join("metrics.csv"), f.metrics_csv.as_bytes())?;
-    crate::render::chart::save_stack(&f.curves, &dir.join("curves.png"))
+    let mut curves = f.curves;
+    let validated = dir.join(validation::VALIDATION_CSV);
+    if validated.is_file() {
+        let text = std::fs::read_to_string(&validated).with_context(|| format!("reading {}", validated.display()))?;
+        curves.push(validation_chart(&validation::read_points(&text), &f.cfg.run.train));
+    }
+    crate::render::chart::save_stack(&curves, &dir.join("curves.png"))
+}
+
+/// Validation success and SPL against env steps, the panel `validation.csv` adds.
+fn validation_chart(points: &[(f64, f64, f64)], train: &TrainSettings) -> Chart {
+    let series = |name: &str, color: [u8; 3], f: fn(&(f64, f64, f64)) -> f64| Series {
+        name: name.into(),
+        color,
+        points: points.iter().map(|p| (p.0, f(p))).collect(),
+        dashed: false,
+    };
+    Chart {
+        title: format!("validation: {} trials from seed {}, deterministic policy", train.validate_trials, train.validate_seed),
+        x_label: "env steps".into(),
+        series: vec![series("success", [30, 90, 220], |p| p.1), series("SPL", [220, 120, 30], |p| p.2)],
+    }
 }
 
 /// What the training loop needs of a trainer.
@@ -221,15 +243,18 @@ pub trait RunTrainer {
     fn updates(&self) -> u64;
     /// Wall seconds of training so far, resumed runs included.
     fn wall_s(&self) -> f64;
+    /// Leaves `d` out of [`RunTrainer::wall_s`]: time spent on something else (a validation).
+    fn exclude_wall(&mut self, d: std::time::Duration);
 }
 
 /// Trains until `until` env transitions, writing a metrics row every `train.log_every` and
 /// every run file to `dir` every `train.checkpoint_every` and at the end; stops early at the
 /// first checkpoint after `budget` is spent, or after the step a signal arrived in
 /// ([`stop`]); `progress` sees the trainer after every step. The stop is recorded in `dir`.
-pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, budget: &Budget, mut progress: impl FnMut(&T)) -> Result<StopReason> {
+pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, budget: &mut Budget, mut progress: impl FnMut(&T)) -> Result<StopReason> {
     let (log_every, checkpoint_every) = (trainer.cfg().run.train.log_every, trainer.cfg().run.train.checkpoint_every);
     let mut reason = StopReason::Steps;
+    let mut validated = validation::last_step(dir)?;
     while trainer.steps() < until {
         let before = trainer.steps();
         trainer.step()?;
@@ -239,6 +264,7 @@ pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, budget: &Bu
         progress(trainer);
         if trainer.steps() / checkpoint_every > before / checkpoint_every {
             trainer.save(dir)?;
+            validate_if_due(trainer, dir, budget, &mut validated)?;
             if budget.spent() {
                 reason = StopReason::Minutes;
                 break;
@@ -253,12 +279,30 @@ pub fn train<T: RunTrainer>(trainer: &mut T, until: u64, dir: &Path, budget: &Bu
     if reason != StopReason::Minutes {
         // The budget stops right after a checkpoint; every other stop writes one here.
         trainer.save(dir)?;
+        validate_if_due(trainer, dir, budget, &mut validated)?;
     }
     stop::record(
         dir,
         StopRecord { reason, step: trainer.steps(), wall_s: trainer.wall_s(), minutes: budget.minutes(), threads: Some(rayon::current_num_threads()) },
     )?;
     Ok(reason)
+}
+
+/// Validates the run just saved in `dir` when `train.validate_every` says so, leaving the time
+/// out of the trainer's wall clock and the budget; `validated` is the last validated step.
+fn validate_if_due<T: RunTrainer>(trainer: &mut T, dir: &Path, budget: &mut Budget, validated: &mut u64) -> Result<()> {
+    let train = &trainer.cfg().run.train;
+    if !validation::due(train, *validated, trainer.steps()) {
+        return Ok(());
+    }
+    let started = std::time::Instant::now();
+    let s = validation::validate(dir, trainer.cfg().run.agent, train, trainer.steps(), trainer.wall_s())?;
+    eprintln!("step {}: validation success {:.3}, SPL {:.3}, collision {:.3} ({} trials)", trainer.steps(), s.success, s.spl, s.collision, s.trials);
+    let spent = started.elapsed();
+    trainer.exclude_wall(spent);
+    budget.extend(spent);
+    *validated = trainer.steps();
+    Ok(())
 }
 
 /// The state of the curriculum.

@@ -70,6 +70,11 @@ impl Budget {
         self.deadline.is_some_and(|d| Instant::now() >= d)
     }
 
+    /// Moves the deadline `by` later: time that is not training's (a validation).
+    pub fn extend(&mut self, by: Duration) {
+        self.deadline = self.deadline.map(|d| d + by);
+    }
+
     pub fn minutes(&self) -> Option<f64> {
         self.minutes
     }

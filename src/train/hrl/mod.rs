@@ -508,4 +508,8 @@ impl RunTrainer for HrlTrainer {
     fn wall_s(&self) -> f64 {
         HrlTrainer::wall_s(self)
     }
+
+    fn exclude_wall(&mut self, d: std::time::Duration) {
+        self.started += d;
+    }
 }
