@@ -117,7 +117,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Draws one episode (walls, target, start, trajectory) into a PNG.
+    /// Draws episodes as paper figures (PNG or SVG, optionally a GIF), or compact pictures.
     Render {
         #[command(flatten)]
         common: Common,
@@ -129,19 +129,38 @@ enum Command {
         run: Option<PathBuf>,
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Episodes to draw, seeds `seed`, `seed + 1`, …; more than one writes
-        /// `<out stem>-<k>.png`.
+        /// Episodes to draw, the first of `--outcome` from seed `seed` on; more than one writes
+        /// `<out stem>-<k>.<ext>`.
         #[arg(long, default_value_t = 1)]
         episodes: u32,
+        /// The figure (legend, 1 m scale bar, caption line): SVG where the extension is
+        /// `.svg`, PNG otherwise.
         #[arg(long, default_value = "episode.png")]
         out: PathBuf,
-        /// Draw the far and near grids of the last step beside the map.
+        /// Also write the figure as SVG beside `--out` (same stem).
+        #[arg(long, conflicts_with = "grids")]
+        svg: bool,
+        /// Draw the compact picture with the far and near grids of the last step beside the
+        /// map instead.
         #[arg(long)]
         grids: bool,
         /// Deploy the trained agent behind the safety filter (src/agent/shield.rs) with this
         /// margin, m, when its run trained without one.
         #[arg(long)]
         shield_margin: Option<f32>,
+        /// Draw only episodes that end so (`failure`: a collision or a time-out), trying seeds
+        /// `seed`, `seed + 1`, … up to 1000 per episode.
+        #[arg(long, value_enum, default_value = "any")]
+        outcome: crate::eval::render::Outcome,
+        /// Steps whose lidar scan the figure draws, spread from the episode's start to its end.
+        #[arg(long, default_value_t = crate::eval::render::DEFAULT_SCANS)]
+        scans: u32,
+        /// Also animate each episode with its scan into this GIF.
+        #[arg(long)]
+        gif: Option<PathBuf>,
+        /// A GIF frame every this many steps (default: at most 120 frames).
+        #[arg(long, requires = "gif")]
+        gif_every: Option<u32>,
     },
     /// Trains an agent on parallel envs; the run folder gets the resolved config, the
     /// encoder, checkpoints, `metrics.csv` and `curves.png`.
@@ -411,8 +430,9 @@ fn run(cli: Cli) -> Result<()> {
             println!("{table}\n{}: written, with the evaluations in {}", out.display(), out.with_extension("json").display());
         }
         Command::Ablations { results, out } => println!("{}\n{}: written", crate::ablations::write(&results, &out)?, out.display()),
-        Command::Render { common, agent, run, seed, episodes, out, grids, shield_margin } => {
-            for drawn in crate::eval::render::render(&RenderRequest { agent, sim: common.sim(), run, seed, episodes, out, grids, shield_margin })? {
+        Command::Render { common, agent, run, seed, episodes, out, svg, grids, shield_margin, outcome, scans, gif, gif_every } => {
+            let req = RenderRequest { agent, sim: common.sim(), run, seed, episodes, out, svg, grids, shield_margin, outcome, scans, gif, gif_every };
+            for drawn in crate::eval::render::render(&req)? {
                 println!("{drawn}");
             }
         }

@@ -7,7 +7,7 @@ pub mod failures;
 pub mod render;
 mod trials;
 
-pub use trials::{RecordedEpisode, Recording, Trials, run_trials, run_trials_with};
+pub use trials::{RecordedEpisode, Recording, Scan, Trials, run_trials, run_trials_with};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -23,7 +23,18 @@ fn wall_and_open(env: &VecEnv) -> (Vec2, Vec2) {
 }
 
 fn episode(env: &VecEnv, info: EpisodeInfo, trajectory: Vec<Vec2>, markers: Vec<Marker>, saw_target: bool) -> RecordedEpisode {
-    RecordedEpisode { world: env.worlds()[0].clone(), trajectory, info, final_obs: env.obs().row(0), markers, saw_target }
+    let headings = vec![0.0; trajectory.len()];
+    RecordedEpisode {
+        world: env.worlds()[0].clone(),
+        trajectory,
+        headings,
+        collisions: Vec::new(),
+        info,
+        final_obs: env.obs().row(0),
+        markers,
+        saw_target,
+        scans: Vec::new(),
+    }
 }
 
 fn info(success: bool, collision: bool, path_length: f32) -> EpisodeInfo {

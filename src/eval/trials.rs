@@ -20,6 +20,10 @@ pub struct RecordedEpisode {
     pub world: World,
     /// Robot positions after reset and after every step, world frame.
     pub trajectory: Vec<Vec2>,
+    /// The robot's heading at each position of `trajectory`, rad.
+    pub headings: Vec<f32>,
+    /// The steps in which the robot collided (index `k`: the step to `trajectory[k]`).
+    pub collisions: Vec<usize>,
     pub info: EpisodeInfo,
     /// Final observation of the episode (one row).
     pub final_obs: Observations,
@@ -27,6 +31,20 @@ pub struct RecordedEpisode {
     pub markers: Vec<Marker>,
     /// Whether any beam of any of the episode's scans returned from the target pole.
     pub saw_target: bool,
+    /// The scan at each position of `trajectory`, where the recording asked for them
+    /// ([`Recording::FirstWithScans`]); empty otherwise.
+    pub scans: Vec<Scan>,
+}
+
+/// One lidar scan as the robot saw it, and what the policy had issued on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scan {
+    /// Per beam, m.
+    pub ranges: Vec<f32>,
+    /// Per beam, a [`HitClass`] as `u8`.
+    pub hits: Vec<u8>,
+    /// How many of the episode's markers the policy had issued once it acted on this scan.
+    pub markers: usize,
 }
 
 impl RecordedEpisode {
@@ -63,13 +81,26 @@ pub enum Recording {
     First,
     /// Every trial.
     Every,
+    /// Trial 0 alone, with its scans ([`RecordedEpisode::scans`]): for figures and
+    /// animations, where their copies are worth their time.
+    FirstWithScans,
 }
 
 /// One env's episode in progress.
 struct Recorder {
     world: World,
     trajectory: Vec<Vec2>,
+    headings: Vec<f32>,
+    collisions: Vec<usize>,
     saw_target: bool,
+    /// `Some` where the scans are recorded.
+    scans: Option<Vec<Scan>>,
+}
+
+/// Row `k` of `obs` as a [`Scan`], before the policy has acted on it.
+fn scan_of(obs: &Observations, k: usize) -> Scan {
+    let beams = k * obs.beams..(k + 1) * obs.beams;
+    Scan { ranges: obs.ranges[beams.clone()].to_vec(), hits: obs.hits[beams].iter().map(|&h| h as u8).collect(), markers: 0 }
 }
 
 /// Whether row `k` of `obs` has a return from the target pole.
@@ -79,14 +110,37 @@ fn sees_target(obs: &Observations, k: usize) -> bool {
 
 impl Recorder {
     /// Env `i`'s episode from its first observation on.
-    fn start(env: &VecEnv, i: usize) -> Self {
-        Self { world: env.worlds()[i].clone(), trajectory: vec![env.states()[i].position()], saw_target: sees_target(env.obs(), i) }
+    fn start(env: &VecEnv, i: usize, scans: bool) -> Self {
+        let state = env.states()[i];
+        Self {
+            world: env.worlds()[i].clone(),
+            trajectory: vec![state.position()],
+            headings: vec![state.theta],
+            collisions: Vec::new(),
+            saw_target: sees_target(env.obs(), i),
+            scans: scans.then(|| vec![scan_of(env.obs(), i)]),
+        }
+    }
+
+    /// After the policy acted on the last scan: how many markers it has issued by then.
+    fn acted(&mut self, policy: &dyn Policy, i: usize) {
+        if let Some(last) = self.scans.as_mut().and_then(|s| s.last_mut()) {
+            last.markers = policy.markers_so_far(i).len();
+        }
     }
 
     fn step(&mut self, out: &StepOutput, i: usize) {
-        self.trajectory.push(out.next_state(i).position());
+        let state = out.next_state(i);
+        self.trajectory.push(state.position());
+        self.headings.push(state.theta);
+        if out.collided[i] {
+            self.collisions.push(self.trajectory.len() - 1);
+        }
         let (obs, k) = out.next_row(i);
         self.saw_target |= sees_target(obs, k);
+        if let Some(scans) = self.scans.as_mut() {
+            scans.push(scan_of(obs, k));
+        }
     }
 
     /// The episode that ended in env `i` with `out`; the policy's markers turn from the
@@ -95,12 +149,21 @@ impl Recorder {
         let (last, k) = out.next_row(i);
         let start = self.world.start;
         let to_world = |m: Marker| Marker { position: start.position + Vec2::from_angle(start.theta).rotate(m.position), ..m };
+        let markers: Vec<Marker> = policy.markers(i).into_iter().map(to_world).collect();
+        let mut scans = self.scans.unwrap_or_default();
+        // No act follows the final scan: everything issued was issued by then.
+        if let Some(last) = scans.last_mut() {
+            last.markers = markers.len();
+        }
         RecordedEpisode {
             info: out.info[i].expect("an ended episode"),
             final_obs: last.row(k),
-            markers: policy.markers(i).into_iter().map(to_world).collect(),
+            markers,
             saw_target: self.saw_target,
             trajectory: self.trajectory,
+            headings: self.headings,
+            collisions: self.collisions,
+            scans,
             world: self.world,
         }
     }
@@ -132,16 +195,26 @@ pub fn run_trials_with(
     env.set_geodesic_for_failures(true);
     env.reset(seed)?;
     policy.begin(n);
+    // An env that has played its trials is held still, and the policy skips it. None is held
+    // yet, also where the policy was held in an earlier run (`hrlnav render`'s next seed).
+    let mut held = vec![false; n];
+    policy.hold(&held);
     let records = |i: usize, played: usize| played * n + i < trials && (recording == Recording::Every || (i == 0 && played == 0));
-    let mut recorders: Vec<Option<Recorder>> = (0..n).map(|i| records(i, 0).then(|| Recorder::start(env, i))).collect();
+    let scans = recording == Recording::FirstWithScans;
+    let mut recorders: Vec<Option<Recorder>> = (0..n).map(|i| records(i, 0).then(|| Recorder::start(env, i, scans))).collect();
     let mut first = None;
     let mut actions = vec![Action::default(); n];
     let declared = env.arrival() == Arrival::Declared;
     anyhow::ensure!(!declared || policy.stops().is_some(), "agent {} has no stop signal to declare its arrival", policy.name());
-    // An env that has played its trials is held still, and the policy skips it.
-    let mut held = vec![false; n];
     while remaining > 0 {
         policy.act(env.obs(), &mut actions);
+        if scans {
+            for (i, r) in recorders.iter_mut().enumerate() {
+                if let Some(r) = r {
+                    r.acted(policy, i);
+                }
+            }
+        }
         let arrived = if declared { policy.stops().expect("checked above").to_vec() } else { Vec::new() };
         let out = env.step_with(&actions, &arrived, &held)?;
         policy.observe(&out);
@@ -170,7 +243,7 @@ pub fn run_trials_with(
             policy.hold(&held);
         }
         for i in restarted.into_iter().filter(|&i| records(i, played[i])) {
-            recorders[i] = Some(Recorder::start(env, i));
+            recorders[i] = Some(Recorder::start(env, i, scans));
         }
     }
     let episodes = episodes.into_iter().map(|e| e.expect("every trial ran")).collect();

@@ -1,10 +1,14 @@
 //! Headless PNG pictures: a world from above with walls, target, start and trajectory (with
 //! the hierarchy's goals as green markers and subgoals as small dots, as in the paper's
 //! Fig. 1 and 3), and optionally the robot-centric far and near grids of the last step beside
-//! it ([`save_episode`], which `hrlnav render` draws with); grids beside their VAE
-//! reconstructions ([`save_reconstructions`]); learning curves ([`chart`]).
+//! it ([`save_episode`]: `eval --png`, `eval --failures`, `render --grids`); grids beside their VAE
+//! reconstructions ([`save_reconstructions`]); learning curves ([`chart`]); paper figures of
+//! an episode as PNG or SVG ([`figure`]) and its animation ([`animation`]).
 
+pub mod animation;
 pub mod chart;
+pub mod figure;
+mod typeset;
 
 use std::path::Path;
 

@@ -84,15 +84,37 @@ impl Raster {
     }
 }
 
-/// Dijkstra from the cell containing `start`, expanding nodes up to distance `limit`, until
-/// `stop(cell)` holds for a settled cell. Returns the distance field (`INFINITY` where not
-/// settled) and the first stopping cell with its distance.
-fn dijkstra(raster: &Raster, start: Vec2, limit: f32, mut stop: impl FnMut(usize) -> bool) -> (Vec<f32>, Option<f32>) {
-    let mut dist = vec![f32::INFINITY; raster.blocked.len()];
-    let Some(s) = raster.free_index(start) else { return (dist, None) };
+/// The 8-connected moves out of cell `i` with their lengths; a diagonal move needs both
+/// orthogonal neighbours free, so paths never cut a wall's corner. Moves are symmetric, so
+/// they also lead back along a shortest path ([`shortest_path_points`]).
+fn moves(raster: &Raster, i: usize) -> impl Iterator<Item = (usize, f32)> + '_ {
     let (nx, ny) = (raster.nx as isize, raster.ny as isize);
     let straight = raster.cell;
     let diagonal = raster.cell * std::f32::consts::SQRT_2;
+    let (ix, iy) = ((i % raster.nx) as isize, (i / raster.nx) as isize);
+    [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)].into_iter().filter_map(move |(dx, dy)| {
+        let (jx, jy) = (ix + dx, iy + dy);
+        if jx < 0 || jy < 0 || jx >= nx || jy >= ny {
+            return None;
+        }
+        let j = (jy * nx + jx) as usize;
+        if raster.blocked[j] {
+            return None;
+        }
+        let diag = dx != 0 && dy != 0;
+        if diag && (raster.blocked[(iy * nx + jx) as usize] || raster.blocked[(jy * nx + ix) as usize]) {
+            return None;
+        }
+        Some((j, if diag { diagonal } else { straight }))
+    })
+}
+
+/// Dijkstra from the cell containing `start`, expanding nodes up to distance `limit`, until
+/// `stop(cell)` holds for a settled cell. Returns the distance field (`INFINITY` where not
+/// reached) and the first stopping cell with its distance.
+fn dijkstra(raster: &Raster, start: Vec2, limit: f32, mut stop: impl FnMut(usize) -> bool) -> (Vec<f32>, Option<(usize, f32)>) {
+    let mut dist = vec![f32::INFINITY; raster.blocked.len()];
+    let Some(s) = raster.free_index(start) else { return (dist, None) };
     let mut settled = vec![false; dist.len()];
     let mut heap = BinaryHeap::new();
     dist[s] = 0.0;
@@ -106,24 +128,10 @@ fn dijkstra(raster: &Raster, start: Vec2, limit: f32, mut stop: impl FnMut(usize
         settled[i] = true;
         let d = f32::from_bits(d_bits);
         if stop(i) {
-            return (dist, Some(d));
+            return (dist, Some((i, d)));
         }
-        let (ix, iy) = ((i % raster.nx) as isize, (i / raster.nx) as isize);
-        for (dx, dy) in [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
-            let (jx, jy) = (ix + dx, iy + dy);
-            if jx < 0 || jy < 0 || jx >= nx || jy >= ny {
-                continue;
-            }
-            let j = (jy * nx + jx) as usize;
-            if raster.blocked[j] {
-                continue;
-            }
-            let diag = dx != 0 && dy != 0;
-            // No corner cutting: a diagonal move needs both orthogonal neighbours free.
-            if diag && (raster.blocked[(iy * nx + jx) as usize] || raster.blocked[(jy * nx + ix) as usize]) {
-                continue;
-            }
-            let nd = d + if diag { diagonal } else { straight };
+        for (j, w) in moves(raster, i) {
+            let nd = d + w;
             if nd < dist[j] && nd <= limit {
                 dist[j] = nd;
                 heap.push(Reverse((nd.to_bits(), j as u32)));
@@ -146,10 +154,39 @@ pub fn distance_to_reach(raster: &Raster, field: &[f32], target: Vec2, reach_dis
 /// SPL's `l_i`: the geodesic length from the world's start to the reach radius around the
 /// target, for a robot of `robot_radius`; `None` when no collision-free path exists.
 pub fn shortest_path(world: &World, robot_radius: f32, reach_distance: f32) -> Option<f32> {
+    search_to_reach(world, robot_radius, reach_distance).map(|(_, _, (_, d))| d)
+}
+
+/// The path whose length [`shortest_path`] gives, for figures: the start, then the centres of
+/// the raster cells it crosses up to the first one within the reach radius.
+pub fn shortest_path_points(world: &World, robot_radius: f32, reach_distance: f32) -> Option<Vec<Vec2>> {
+    let (raster, dist, (goal, _)) = search_to_reach(world, robot_radius, reach_distance)?;
+    let mut cells = vec![goal];
+    let mut i = goal;
+    // Back from the goal, each step to the neighbour a shortest path came from: the one whose
+    // distance plus the move is least (cells Dijkstra did not settle are never below it).
+    while dist[i] > 0.0 {
+        let (j, via) = moves(&raster, i).map(|(j, w)| (j, dist[j] + w)).min_by(|a, b| a.1.total_cmp(&b.1))?;
+        if !via.is_finite() || dist[j] >= dist[i] {
+            return None;
+        }
+        cells.push(j);
+        i = j;
+    }
+    cells.reverse();
+    let mut points: Vec<Vec2> = cells.into_iter().map(|c| raster.center(c % raster.nx, c / raster.nx)).collect();
+    points[0] = world.start.position;
+    Some(points)
+}
+
+/// Dijkstra from the world's start to the reach radius around the target: the raster, the
+/// distance field and the first cell reached with its distance.
+fn search_to_reach(world: &World, robot_radius: f32, reach_distance: f32) -> Option<(Raster, Vec<f32>, (usize, f32))> {
     let raster = Raster::inflated(world, robot_radius, true);
     let mut goal = vec![false; raster.blocked.len()];
     for i in raster.free_cells_within(world.target, reach_distance) {
         goal[i] = true;
     }
-    dijkstra(&raster, world.start.position, f32::INFINITY, |i| goal[i]).1
+    let (dist, reached) = dijkstra(&raster, world.start.position, f32::INFINITY, |i| goal[i]);
+    Some((raster, dist, reached?))
 }

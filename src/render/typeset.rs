@@ -1,0 +1,99 @@
+//! A plotters backend that sets text itself: plotters 0.3.7's ab_glyph text drops each glyph's
+//! left side bearing (a `·` lands on the letter before it), so the bitmap figures pass their
+//! text through this wrapper, which places glyphs as ab_glyph lays them out (bearings and
+//! kerning) in the embedded font and hands every other call to the backend it wraps.
+
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
+use plotters_backend::text_anchor::{HPos, VPos};
+use plotters_backend::{BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingBackend, DrawingErrorKind};
+
+/// `B` with its text set in `font`.
+pub(crate) struct Typeset<'f, B> {
+    pub inner: B,
+    pub font: FontRef<'f>,
+}
+
+impl<B: DrawingBackend> DrawingBackend for Typeset<'_, B> {
+    type ErrorType = B::ErrorType;
+
+    fn get_size(&self) -> (u32, u32) {
+        self.inner.get_size()
+    }
+
+    fn ensure_prepared(&mut self) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.ensure_prepared()
+    }
+
+    fn present(&mut self) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.present()
+    }
+
+    fn draw_pixel(&mut self, point: BackendCoord, color: BackendColor) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_pixel(point, color)
+    }
+
+    fn draw_line<S: BackendStyle>(&mut self, from: BackendCoord, to: BackendCoord, style: &S) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_line(from, to, style)
+    }
+
+    fn draw_rect<S: BackendStyle>(&mut self, a: BackendCoord, b: BackendCoord, style: &S, fill: bool) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_rect(a, b, style, fill)
+    }
+
+    fn draw_path<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(&mut self, path: I, style: &S) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_path(path, style)
+    }
+
+    fn draw_circle<S: BackendStyle>(&mut self, c: BackendCoord, r: u32, style: &S, fill: bool) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.draw_circle(c, r, style, fill)
+    }
+
+    fn fill_polygon<S: BackendStyle, I: IntoIterator<Item = BackendCoord>>(&mut self, vert: I, style: &S) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        self.inner.fill_polygon(vert, style)
+    }
+
+    fn draw_text<S: BackendTextStyle>(&mut self, text: &str, style: &S, pos: BackendCoord) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
+        let color = style.color();
+        // Plotters' sizes are 1.24 ems (its SVG backend writes `font-size` so); the same em here.
+        let font = self.font.as_scaled(PxScale::from((style.size() / 1.24) as f32));
+        let mut pen = 0.0f32;
+        let mut glyphs = Vec::new();
+        let mut previous = None;
+        for c in text.chars() {
+            let id = font.glyph_id(c);
+            if let Some(p) = previous {
+                pen += font.kern(p, id);
+            }
+            glyphs.push(id.with_scale_and_position(font.scale(), point(pen, 0.0)));
+            pen += font.h_advance(id);
+            previous = Some(id);
+        }
+        let x = pos.0 as f32
+            - match style.anchor().h_pos {
+                HPos::Left => 0.0,
+                HPos::Center => pen / 2.0,
+                HPos::Right => pen,
+            };
+        // Centred text centres its capitals (height about 0.7 of the ascent) on `pos`.
+        let baseline = pos.1 as f32
+            + match style.anchor().v_pos {
+                VPos::Top => font.ascent(),
+                VPos::Center => 0.35 * font.ascent(),
+                VPos::Bottom => font.descent(),
+            };
+        for mut glyph in glyphs {
+            glyph.position = point(glyph.position.x + x, baseline);
+            let Some(outline) = self.font.outline_glyph(glyph) else { continue };
+            let b = outline.px_bounds();
+            let mut result = Ok(());
+            outline.draw(|gx, gy, coverage| {
+                if result.is_ok() && coverage > 0.0 {
+                    let at = (b.min.x as i32 + gx as i32, b.min.y as i32 + gy as i32);
+                    result = self.inner.draw_pixel(at, BackendColor { alpha: color.alpha * coverage.min(1.0) as f64, rgb: color.rgb });
+                }
+            });
+            result?;
+        }
+        Ok(())
+    }
+}
