@@ -153,6 +153,10 @@ fn a_collision_gets_a_cross_where_it_happened() {
     assert!(count_near(&img, (at.0 - 8, at.1 - 8), 2, figure::COLLISION) > 0, "an arm towards the top left");
     assert!(count_near(&img, (at.0 + 8, at.1 - 8), 2, figure::COLLISION) > 0, "an arm towards the top right");
     assert_eq!(count_near(&control_img, at, 10, figure::COLLISION), 0, "no cross without a collision");
+    let long = Figure { caption: format!("{} · and a run folder with a long name", fig.caption).repeat(2), ..crash_figure(&hit, &lidar) };
+    let wide = long.draw_rgb().unwrap();
+    let inked = |img: &RgbImage| (0..img.width()).rev().find(|&x| (0..40).any(|y| img.get_pixel(x, y).0.iter().all(|&c| c < 128))).unwrap();
+    assert!(inked(&wide) > 800 && inked(&wide) < wide.width() - 10, "the caption, to x = {}, fits the {} px", inked(&wide), wide.width());
     let goal = fig.pixel(hit.markers[0].position);
     assert!(count_near(&img, goal, 3, figure::GOAL) >= 9, "L3's goal drawn at {goal:?}");
     let subgoal = fig.pixel(hit.markers[2].position);

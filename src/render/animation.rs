@@ -36,7 +36,7 @@ pub fn gif_bytes(fig: &Figure, every: Option<usize>) -> Result<Vec<u8>> {
     let positions = frame_positions(fig.last(), every);
     // The legend's longest form: every entry the episode will show.
     let rows = 8;
-    let layout = Layout::new(fig.episode.world.bounds, MAP, rows);
+    let layout = Layout::new(fig.episode.world.bounds, MAP, rows, &fig.caption);
     let (w, h) = (u16::try_from(layout.width)?, u16::try_from(layout.height)?);
     let mut encoder = gif::Encoder::new(Vec::new(), w, h, &[]).context("starting the GIF")?;
     encoder.set_repeat(gif::Repeat::Infinite)?;

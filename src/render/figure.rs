@@ -16,7 +16,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::typeset::Typeset;
+use super::typeset::{Typeset, text_width};
 use crate::eval::RecordedEpisode;
 use crate::fsutil::write_atomic;
 use crate::sim::sensor::{HitClass, LidarSpec};
@@ -83,13 +83,15 @@ pub(crate) struct Layout {
 }
 
 impl Layout {
-    /// The world's bounds fitted into `map_box` (px), with the legend's `rows` beside it.
-    pub(crate) fn new(bounds: Rect, map_box: (f32, f32), rows: usize) -> Self {
+    /// The world's bounds fitted into `map_box` (px), with the legend's `rows` beside it and
+    /// `caption` above.
+    pub(crate) fn new(bounds: Rect, map_box: (f32, f32), rows: usize, caption: &str) -> Self {
         let size = bounds.size();
         let scale = (map_box.0 / size.x).min(map_box.1 / size.y);
         let (map_w, map_h) = ((size.x * scale).round() as i32, (size.y * scale).round() as i32);
         let legend_x = 2 * MARGIN + map_w;
-        let width = ((legend_x + LEGEND_W + MARGIN) as u32).max(MIN_WIDTH);
+        let caption_w = text_width(caption, CAPTION_TEXT).ceil() as i32 + 2 * MARGIN;
+        let width = ((legend_x + LEGEND_W + MARGIN).max(caption_w) as u32).max(MIN_WIDTH);
         let height = (CAPTION_H + map_h.max(rows as i32 * ROW) + MARGIN) as u32;
         Self { bounds, scale, map_h, legend_x, width, height }
     }
@@ -182,9 +184,9 @@ impl Figure<'_> {
 
     /// The still figure's view: the whole episode, scans at `scan_at`.
     fn still(&self) -> View<'_> {
-        let rows =
-            self.legend(&View { upto: self.last(), scans: &self.scan_at, layout: Layout::new(self.episode.world.bounds, STILL_MAP, 0), animated: false }).len();
-        View { upto: self.last(), scans: &self.scan_at, layout: Layout::new(self.episode.world.bounds, STILL_MAP, rows), animated: false }
+        let layout = |rows| Layout::new(self.episode.world.bounds, STILL_MAP, rows, &self.caption);
+        let rows = self.legend(&View { upto: self.last(), scans: &self.scan_at, layout: layout(0), animated: false }).len();
+        View { upto: self.last(), scans: &self.scan_at, layout: layout(rows), animated: false }
     }
 
     /// The last position of the trajectory.

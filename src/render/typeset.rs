@@ -3,7 +3,7 @@
 //! text through this wrapper, which places glyphs as ab_glyph lays them out (bearings and
 //! kerning) in the embedded font and hands every other call to the backend it wraps.
 
-use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
+use ab_glyph::{Font, FontRef, Glyph, PxScale, ScaleFont, point};
 use plotters_backend::text_anchor::{HPos, VPos};
 use plotters_backend::{BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingBackend, DrawingErrorKind};
 
@@ -11,6 +11,36 @@ use plotters_backend::{BackendColor, BackendCoord, BackendStyle, BackendTextStyl
 pub(crate) struct Typeset<'f, B> {
     pub inner: B,
     pub font: FontRef<'f>,
+}
+
+/// Plotters' sizes are 1.24 ems (its SVG backend writes `font-size` so); the same em here.
+fn scale(size: f64) -> PxScale {
+    PxScale::from((size / 1.24) as f32)
+}
+
+/// `text`'s glyphs placed on a baseline at y = 0 from x = 0 (advances and kerning), and the
+/// width they take.
+fn set<F: Font, S: ScaleFont<F>>(font: &S, text: &str) -> (Vec<Glyph>, f32) {
+    let mut pen = 0.0f32;
+    let mut glyphs = Vec::new();
+    let mut previous = None;
+    for c in text.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = previous {
+            pen += font.kern(p, id);
+        }
+        glyphs.push(id.with_scale_and_position(font.scale(), point(pen, 0.0)));
+        pen += font.h_advance(id);
+        previous = Some(id);
+    }
+    (glyphs, pen)
+}
+
+/// The width of `text` at plotters' `size` in the embedded font, px: what sizes a figure to
+/// its caption.
+pub(crate) fn text_width(text: &str, size: f64) -> f32 {
+    let font = FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT).expect("the embedded font parses");
+    set(&font.as_scaled(scale(size)), text).1
 }
 
 impl<B: DrawingBackend> DrawingBackend for Typeset<'_, B> {
@@ -54,20 +84,8 @@ impl<B: DrawingBackend> DrawingBackend for Typeset<'_, B> {
 
     fn draw_text<S: BackendTextStyle>(&mut self, text: &str, style: &S, pos: BackendCoord) -> Result<(), DrawingErrorKind<Self::ErrorType>> {
         let color = style.color();
-        // Plotters' sizes are 1.24 ems (its SVG backend writes `font-size` so); the same em here.
-        let font = self.font.as_scaled(PxScale::from((style.size() / 1.24) as f32));
-        let mut pen = 0.0f32;
-        let mut glyphs = Vec::new();
-        let mut previous = None;
-        for c in text.chars() {
-            let id = font.glyph_id(c);
-            if let Some(p) = previous {
-                pen += font.kern(p, id);
-            }
-            glyphs.push(id.with_scale_and_position(font.scale(), point(pen, 0.0)));
-            pen += font.h_advance(id);
-            previous = Some(id);
-        }
+        let font = self.font.as_scaled(scale(style.size()));
+        let (glyphs, pen) = set(&font, text);
         let x = pos.0 as f32
             - match style.anchor().h_pos {
                 HPos::Left => 0.0,
