@@ -152,6 +152,8 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("mazes-flat.toml", 4),
         ("rooms-flat-lidar.toml", 4 + 16),
         ("mazes-flat-lidar.toml", 4 + 16),
+        ("rooms-flat-lidar-fast.toml", 4 + 16),
+        ("mazes-flat-lidar-fast.toml", 4 + 16),
         ("rooms-flat-paper.toml", 4),
         ("mazes-flat-paper.toml", 4),
         ("rooms-flat-sb3-recipe.toml", 4),

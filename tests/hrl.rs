@@ -550,9 +550,9 @@ fn rows_reused_from_the_last_step_act_as_rows_computed_afresh() {
 fn a_top_layer_trained_alone_leaves_the_frozen_runs_lower_layers_as_they_were() {
     use hrlnav::train::RunTrainer;
     use hrlnav::train::hrl::HrlTrainer;
-    let source = hrlnav::run::RunFolder::open(std::path::Path::new("results/hrl-paper/rooms")).unwrap();
+    let source = hrlnav::run::RunFolder::open(std::path::Path::new("results/ablations/hrl-paper-before-text/rooms")).unwrap();
     let frozen = source.hrl_policy(&burn::tensor::Device::flex()).unwrap().agent;
-    let text = "agent = \"hrl\"\n[train]\nenvs = 4\n[hrl]\nfrozen_lower = \"results/hrl-paper/rooms\"\n\
+    let text = "agent = \"hrl\"\n[train]\nenvs = 4\n[hrl]\nfrozen_lower = \"results/ablations/hrl-paper-before-text/rooms\"\n\
                 [hrl.l3]\nupdates_per_transition = 0.0\nupdates_per_vec_step = 1.0\nlearning_starts = 0\nbatch_size = 2\nhidden = [8]\n";
     let cfg = RunConfig::from_toml_str(text, "t").unwrap();
     let weights = |kind| hrlnav::vae::shipped_weights(kind).to_vec();
