@@ -178,14 +178,7 @@ fn a_paper_design_run_that_adds_anything_is_refused_before_it_is_evaluated() {
     let dir = results.join("hrl-paper/rooms");
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("config.toml"), "agent = \"hrl\"\n[hrl]\nl2_lidar_sectors = 16\n").unwrap();
-    let req = hrlnav::report::ReportRequest {
-        results: results.clone(),
-        trials: Some(1),
-        seed: None,
-        out: results.join("table.md"),
-        shield_margin: Some(0.03),
-        reuse_evaluations: false,
-    };
+    let req = one_trial(&results, Some(0.03));
     let err = format!("{:#}", hrlnav::report::run(&req).unwrap_err());
     assert!(err.contains("hrl-paper/rooms: the paper's design adds nothing, but this run has: L2 sees 16 lidar sectors"), "{err}");
     assert!(!results.join("table.md").exists());
@@ -263,14 +256,7 @@ fn a_further_seed_needs_a_seed_of_its_own_and_its_cells_recipe_before_anything_i
             std::fs::create_dir_all(results.join(dir)).unwrap();
             std::fs::write(results.join(dir).join("config.toml"), text).unwrap();
         }
-        let req = hrlnav::report::ReportRequest {
-            results: results.clone(),
-            trials: Some(1),
-            seed: None,
-            out: results.join("table.md"),
-            shield_margin: None,
-            reuse_evaluations: false,
-        };
+        let req = one_trial(&results, None);
         let err = format!("{:#}", hrlnav::report::run(&req).unwrap_err());
         assert!(!results.join("trials").exists(), "nothing was evaluated: {err}");
         std::fs::remove_dir_all(&results).unwrap();
@@ -321,14 +307,7 @@ fn the_report_evaluates_every_seed_k_sibling_on_the_same_trials() {
     let train = text.find("\n[train]\n").expect("a [train] table");
     let seed = train + text[train..].find("\nseed = 0\n").expect("train.seed = 0");
     std::fs::write(&config, format!("{}\nseed = 1\n{}", &text[..seed], &text[seed + "\nseed = 0\n".len()..])).unwrap();
-    let req = hrlnav::report::ReportRequest {
-        results: results.clone(),
-        trials: Some(1),
-        seed: None,
-        out: results.join("table.md"),
-        shield_margin: None,
-        reuse_evaluations: false,
-    };
+    let req = one_trial(&results, None);
     let md = hrlnav::report::run(&req).unwrap();
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(results.join("table.json")).unwrap()).unwrap();
     for world in ["rooms", "lab"] {
@@ -349,4 +328,16 @@ fn the_report_evaluates_every_seed_k_sibling_on_the_same_trials() {
         assert!(results.join("hrl-paper/rooms-seed1").join(file).is_file(), "{file}");
     }
     std::fs::remove_dir_all(&results).unwrap();
+}
+
+/// The report of one trial per cell over the run folders under `results`.
+fn one_trial(results: &std::path::Path, shield_margin: Option<f32>) -> hrlnav::report::ReportRequest {
+    hrlnav::report::ReportRequest {
+        results: results.to_path_buf(),
+        trials: Some(1),
+        seed: None,
+        out: results.join("table.md"),
+        shield_margin,
+        reuse_evaluations: false,
+    }
 }
