@@ -38,6 +38,10 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
         f"A training seed of the cell [{LABELS[column]} in {world}]({up}/results/table.md#{column}-{world}) of Table 1; "
         f"`hrlnav report` evaluates it on the table's 1000 trials and writes `eval.json` here.",
         "",
+        f"Evaluated: `hrlnav eval --env {world} --agent {cfg['agent']} --run {out} --trials 1000 --json"
+        + ("" if column.endswith("paper") else " --shield-margin 0.03")
+        + "` (what `hrlnav report --shield-margin 0.03` runs for this seed; `--stop p3` besides for a hierarchy).",
+        "",
         f"Config: [`{config}`]({up}/{config}) as resolved in [`config.toml`](config.toml), with `train.seed` = {cfg['train']['seed']}; "
         "the config's comments say why it sets what it sets.",
         "",
