@@ -124,7 +124,12 @@ pub fn write(runs: &Path) -> Result<String> {
             md += &format!("| {label} | {world} | {} | {:.2} M | {r:.2} ± {rs:.2} | {s:.3} ± {ss:.3} |\n", curves.len(), steps / 1e6);
         }
     }
-    let chart = Chart { title: "Fig. 4: reward per episode, L3 trained alone (rooms solid, mazes dashed)".into(), x_label: "env steps".into(), series };
+    let chart = Chart {
+        title: "Fig. 4: reward per episode, L3 trained alone (rooms solid, mazes dashed)".into(),
+        x_label: "env steps".into(),
+        y_label: "reward per episode".into(),
+        series,
+    };
     chart.save(&runs.join("fig4.png"))?;
     crate::fsutil::write_atomic(&runs.join("table.md"), md.as_bytes())?;
     Ok(md)

@@ -38,9 +38,26 @@ fn charts_draw_from_empty_constant_and_non_finite_data() {
     for (k, points) in
         [vec![], vec![(1.0, 2.0)], vec![(0.0, 1.0), (1.0, 1.0)], vec![(0.0, f64::NAN), (1.0, 3.0), (2.0, f64::INFINITY), (3.0, -1.0)]].into_iter().enumerate()
     {
-        let chart = Chart { title: "t".into(), x_label: "x".into(), series: vec![Series { name: "s".into(), color: [200, 0, 0], points, dashed: false }] };
+        let chart = Chart {
+            title: "t".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            series: vec![Series { name: "s".into(), color: [200, 0, 0], points, dashed: false }],
+        };
         let path = dir.join(format!("{k}.png"));
         chart.save(&path).unwrap();
         assert!(std::fs::read(&path).unwrap().starts_with(b"\x89PNG"));
     }
+}
+
+#[test]
+fn the_y_axis_says_what_it_measures() {
+    let chart = |y_label: &str| {
+        let series = vec![Series { name: "s".into(), color: [200, 0, 0], points: vec![(0.0, 0.0), (1.0, 1.0)], dashed: false }];
+        Chart { title: String::new(), x_label: String::new(), y_label: y_label.into(), series }.draw()
+    };
+    // Ink above the y axis, left of the plot: where the label goes and nothing else does.
+    let ink = |img: &image::RgbImage| (0..70).flat_map(|x| (18..36).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0[0] < 128).count();
+    assert_eq!(ink(&chart("")), 0);
+    assert!(ink(&chart("success rate")) > 20, "the label is drawn");
 }

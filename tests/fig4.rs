@@ -48,7 +48,12 @@ fn the_figure_averages_the_seeds_and_the_table_gives_their_final_windows() {
 fn a_dashed_series_leaves_gaps_where_a_solid_one_does_not() {
     let ink = |dashed: bool| {
         let points = vec![(0.0, 0.0), (1.0, 1.0)];
-        let chart = Chart { title: String::new(), x_label: String::new(), series: vec![Series { name: "s".into(), color: [200, 0, 0], points, dashed }] };
+        let chart = Chart {
+            title: String::new(),
+            x_label: String::new(),
+            y_label: String::new(),
+            series: vec![Series { name: "s".into(), color: [200, 0, 0], points, dashed }],
+        };
         chart.draw().pixels().filter(|p| p.0 == [200, 0, 0]).count()
     };
     let (solid, dashed) = (ink(false), ink(true));

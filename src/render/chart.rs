@@ -34,6 +34,8 @@ pub struct Series {
 pub struct Chart {
     pub title: String,
     pub x_label: String,
+    /// What the y axis measures, written above it.
+    pub y_label: String,
     pub series: Vec<Series>,
 }
 
@@ -113,7 +115,8 @@ impl Chart {
             }
             text(&mut img, &font, &s.name, Vec2::new(x + 26.0, y), INK);
         }
-        text(&mut img, &font, &self.title, Vec2::new(ml, 12.0), INK);
+        text(&mut img, &font, &self.title, Vec2::new(ml, 4.0), INK);
+        text(&mut img, &font, &self.y_label, Vec2::new(8.0, mt - TEXT_PX - 6.0), INK);
         text(&mut img, &font, &self.x_label, Vec2::new(ml + pw / 2.0 - text_width(&font, &self.x_label) / 2.0, HEIGHT as f32 - 22.0), INK);
         img
     }

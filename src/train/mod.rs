@@ -200,10 +200,16 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
     write_atomic(&dir.join(POLICY_FILE), &policy)?;
     write_atomic(&dir.join("metrics.csv"), f.metrics_csv.as_bytes())?;
     let mut curves = f.curves;
+    // A picture read apart from its folder still says which run and seed it is.
+    let name: Vec<String> = dir.components().rev().take(2).map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+    let run = name.into_iter().rev().collect::<Vec<_>>().join("/");
     let validated = dir.join(validation::VALIDATION_CSV);
     if validated.is_file() {
         let text = std::fs::read_to_string(&validated).with_context(|| format!("reading {}", validated.display()))?;
         curves.push(validation_chart(&validation::read_points(&text), &f.cfg.run.train));
+    }
+    for c in &mut curves {
+        c.title = format!("{run} (seed {}): {}", f.cfg.run.train.seed, c.title);
     }
     crate::render::chart::save_stack(&curves, &dir.join("curves.png"))
 }
@@ -219,6 +225,7 @@ fn validation_chart(points: &[(f64, f64, f64)], train: &TrainSettings) -> Chart 
     Chart {
         title: format!("validation: {} trials from seed {}, deterministic policy", train.validate_trials, train.validate_seed),
         x_label: "env steps".into(),
+        y_label: "validation success, SPL".into(),
         series: vec![series("success", [30, 90, 220], |p| p.1), series("SPL", [220, 120, 30], |p| p.2)],
     }
 }
@@ -512,6 +519,7 @@ pub fn learning_curves(title: &str, rows: &[MetricsRow]) -> Vec<Chart> {
         Chart {
             title: format!("{title}: {name}"),
             x_label: "env steps".into(),
+            y_label: name.into(),
             series: vec![
                 Series { name: format!("{name} (raw)"), color: [170, 190, 235], points: x.iter().copied().zip(y).collect(), dashed: false },
                 Series { name: format!("{name} (Savitzky-Golay)"), color: [30, 90, 220], points: x.into_iter().zip(smooth).collect(), dashed: false },

@@ -350,6 +350,7 @@ impl VaeTrainer {
         Chart {
             title: format!("{} VAE: loss per grid", self.cfg.grid.name()),
             x_label: "epoch".into(),
+            y_label: "loss per grid".into(),
             series: vec![
                 series("train recon", [30, 90, 220], |h| h.train_recon),
                 series("validation recon", [220, 30, 30], |h| h.validation.recon_loss),

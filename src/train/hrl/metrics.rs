@@ -60,6 +60,7 @@ pub(super) fn curves(title: &str, rows: &[HrlRow]) -> Vec<Chart> {
     let per_layer = |name: &str, f: fn(&LayerRow) -> f64| Chart {
         title: format!("{title}: {name} per layer"),
         x_label: "env steps".into(),
+        y_label: name.into(),
         series: (0..3)
             .map(|k| Series {
                 name: format!("L{}", k + 1),
