@@ -145,7 +145,7 @@ pub struct TrainSettings {
     pub validate_every: u64,
     #[serde(default = "validate_trials_default")]
     pub validate_trials: u32,
-    /// The first validation trial's seed; never one of [`TABLE_SEEDS`].
+    /// The first validation trial's seed; never one of [`table_seeds`].
     #[serde(default = "validate_seed_default")]
     pub validate_seed: u64,
 }
@@ -162,9 +162,12 @@ fn validate_seed_default() -> u64 {
     2_000_000
 }
 
-/// The table's evaluation seeds (`eval.seed` of the embedded defaults and its 1000 trials),
-/// which no validation may touch.
-pub const TABLE_SEEDS: std::ops::Range<u64> = 1_000_000..1_001_000;
+/// The table's evaluation seeds: `eval.seed` of the embedded defaults and its `eval.trials`
+/// after it, which no validation may touch.
+pub fn table_seeds() -> std::ops::Range<u64> {
+    let eval = crate::config::Config::default().eval;
+    eval.seed..eval.seed + eval.trials as u64
+}
 
 /// `[flat]`: the flat agent's reward, as the top layer's: `r_env + r_act`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -276,12 +279,12 @@ impl RunConfig {
         anyhow::ensure!(t.log_every > 0, "field `train.log_every` must be >= 1");
         if t.validate_every > 0 {
             anyhow::ensure!(t.validate_trials > 0, "field `train.validate_trials` must be >= 1");
-            let end = t.validate_seed.saturating_add(t.validate_trials as u64);
+            let (end, table) = (t.validate_seed.saturating_add(t.validate_trials as u64), table_seeds());
             anyhow::ensure!(
-                end <= TABLE_SEEDS.start || t.validate_seed >= TABLE_SEEDS.end,
+                end <= table.start || t.validate_seed >= table.end,
                 "fields `train.validate_seed` and `train.validate_trials` reach the table's seeds {}…{}: validate elsewhere (2000000 is the project's)",
-                TABLE_SEEDS.start,
-                TABLE_SEEDS.end - 1
+                table.start,
+                table.end - 1
             );
         }
         anyhow::ensure!(s.window > 0, "field `schedule.window` must be >= 1");

@@ -4,7 +4,7 @@
 //! (the run's own task without its curriculum, its own safety filter), and one row goes to
 //! `validation.csv`. A learning curve then shows what is evaluated, not training success under
 //! the curriculum and exploration noise. The config refuses seeds that overlap the table's
-//! ([`crate::run::TABLE_SEEDS`]).
+//! ([`crate::run::table_seeds`]).
 
 use std::path::Path;
 
@@ -31,8 +31,7 @@ pub fn last_step(dir: &Path) -> Result<u64> {
         return Ok(0);
     }
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let Some(row) = text.lines().skip(1).filter(|l| !l.trim().is_empty()).last() else { return Ok(0) };
-    row.split(',').next().and_then(|s| s.trim().parse().ok()).with_context(|| format!("{}: its last row has no step", path.display()))
+    Ok(read_points(&text).last().map_or(0, |p| p.0 as u64))
 }
 
 /// Validates the run just saved in `dir` at `step` (`wall_s` of training so far) and appends
