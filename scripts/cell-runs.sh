@@ -44,8 +44,12 @@ for spec in "$@"; do
     SHIELD=$shield SEED=${seed:-0} scripts/recipe-curve.sh "$config" "$run" "$left"
   fi
   p3=()
+  # Mazes episodes run up to 1000 control steps against rooms' 500, so fewer of them give p3
+  # as many positives.
+  p3_episodes=6000
+  [ "$world" = mazes ] && p3_episodes=2000
   case $column in
-    hrl-paper) p3=(--target-sectors 0 --near-latent --no-far-latent --hidden 512 --updates 60000 --episodes 6000 --drive-through --threshold-for stop) ;;
+    hrl-paper) p3=(--target-sectors 0 --near-latent --no-far-latent --hidden 512 --updates 60000 --episodes "$p3_episodes" --drive-through --threshold-for stop) ;;
     hrl) p3=(--target-sectors 1 --target-range 0.5 --no-far-latent --episodes 1000 --validation-episodes 300 --updates 40000) ;;
   esac
   if [ ${#p3[@]} -gt 0 ] && [ ! -f "$run/train-p3.json" ]; then

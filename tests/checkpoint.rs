@@ -83,7 +83,7 @@ fn copy_run(run: &str, name: &str) -> PathBuf {
 fn run_folders_open_their_committed_policies() {
     use hrlnav::run::{AgentKind, RunFolder};
     let device = Device::flex();
-    for (run, agent, name) in [("results/flat/mazes", AgentKind::Flat, "flat"), ("results/hrl/rooms", AgentKind::Hrl, "hrl")] {
+    for (run, agent, name) in [("results/ablations/flat-lidar-per-transition/mazes", AgentKind::Flat, "flat"), ("results/hrl/rooms", AgentKind::Hrl, "hrl")] {
         let folder = RunFolder::open(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(run)).unwrap();
         assert_eq!(folder.cfg.run.agent, agent);
         let policy = folder.policy(agent, &device, None).unwrap();
@@ -95,7 +95,7 @@ fn run_folders_open_their_committed_policies() {
 fn a_missing_or_corrupt_policy_is_an_error_naming_the_file() {
     use hrlnav::run::{AgentKind, RunFolder};
     let device = Device::flex();
-    let good = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/flat/mazes/policy.bpk")).unwrap();
+    let good = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/ablations/flat-lidar-per-transition/mazes/policy.bpk")).unwrap();
     let hrl = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/hrl/rooms/policy.bpk")).unwrap();
     let cases: [(&str, Option<&[u8]>, &str); 4] = [
         ("missing", None, "cannot read the file"),
@@ -104,7 +104,7 @@ fn a_missing_or_corrupt_policy_is_an_error_naming_the_file() {
         ("hrl-in-flat", Some(&hrl), "format `hrlnav-hrl-policy/1` is not `hrlnav-flat-policy/1`"),
     ];
     for (name, bytes, why) in cases {
-        let dir = copy_run("results/flat/mazes", &format!("policy-{name}"));
+        let dir = copy_run("results/ablations/flat-lidar-per-transition/mazes", &format!("policy-{name}"));
         let path = dir.join("policy.bpk");
         match bytes {
             Some(b) => std::fs::write(&path, b).unwrap(),
@@ -115,11 +115,11 @@ fn a_missing_or_corrupt_policy_is_an_error_naming_the_file() {
         assert!(err.contains(&path.display().to_string()) && err.contains(why), "{name}: {err}");
     }
     // A run folder without its config, or with a corrupt encoder, names what is wrong.
-    let dir = copy_run("results/flat/mazes", "no-config");
+    let dir = copy_run("results/ablations/flat-lidar-per-transition/mazes", "no-config");
     std::fs::remove_file(dir.join("config.toml")).unwrap();
     let err = format!("{:#}", RunFolder::open(&dir).err().expect("no config.toml fails"));
     assert!(err.contains(&format!("{} is not a run folder", dir.display())) && err.contains("config.toml"), "{err}");
-    let dir = copy_run("results/flat/mazes", "bad-encoder");
+    let dir = copy_run("results/ablations/flat-lidar-per-transition/mazes", "bad-encoder");
     std::fs::write(dir.join("encoder.bpk"), b"no encoder").unwrap();
     let err = format!("{:#}", RunFolder::open(&dir).unwrap().policy(AgentKind::Flat, &device, None).err().expect("a bad encoder fails"));
     assert!(err.contains(&dir.join("encoder.bpk").display().to_string()), "{err}");

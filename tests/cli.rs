@@ -236,7 +236,7 @@ fn vae_commands_collect_train_resume_and_evaluate() {
 #[test]
 fn eval_refuses_what_does_not_fit_the_agent_and_names_a_bad_run_folder() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let flat = root.join("results/flat/mazes");
+    let flat = root.join("results/ablations/flat-lidar-per-transition/mazes");
     for (args, expected) in [
         (vec!["eval", "--agent", "random", "--shield-margin", "0.03", "--trials", "1"], "--shield-margin is for trained agents".to_string()),
         (vec!["eval", "--agent", "frontier", "--run", flat.to_str().unwrap(), "--trials", "1"], "--run is for trained agents".to_string()),

@@ -50,7 +50,7 @@ def test_the_near_latent_follows_and_a_runs_encoders_replace_the_shipped_ones(ro
     for (_, a), (_, b) in zip(pairs, both_pairs):
         np.testing.assert_array_equal(a, b[:, : z + 4])
     # The paper-design hierarchy in mazes carries its own far VAE, not the shipped one.
-    run = root / "results/hrl-paper/mazes"
+    run = root / "results/ablations/hrl-paper-before-text/mazes"
     _, own, own_pairs = lockstep("mazes", 3, encoders=str(run))
     assert own._latents.source == str(run)
     assert not np.allclose(own_pairs[-1][1][:, : own._latents.latent_sizes[0]], pairs[-1][1][:, :z])
@@ -107,7 +107,7 @@ def test_bad_actions_name_the_argument_and_out_of_range_ones_are_clipped():
         ob = b.step(np.full((2, 2), 1.0, np.float32))[0]
     np.testing.assert_array_equal(oa["odometry"], ob["odometry"])
     # A policy's observations must hold N rows throughout.
-    policy = hrlnav.Policy.load("results/flat/mazes")
+    policy = hrlnav.Policy.load("results/ablations/flat-lidar-per-transition/mazes")
     obs = envs.reset(seed=0)[0]
     with pytest.raises(ValueError, match="`velocity` must hold 2 values per row"):
         policy.act({**obs, "velocity": obs["velocity"][:1]})
