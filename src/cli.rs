@@ -270,6 +270,12 @@ enum Command {
     /// (src/train/p3.rs) and writes it to the run folder's `p3.bpk`, which replaces the one in
     /// `policy.bpk`; prints its precision and recall on the validation episodes.
     TrainP3(TrainP3Request),
+    /// Draws each run folder's `curves.png` again from its `metrics.csv`, `validation.csv` and
+    /// `config.toml`, as training draws it now (src/train/curves.rs).
+    Curves {
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+    },
     /// The paper's Fig. 4 (the top layer trained alone, src/fig4.rs): `<runs>/fig4.png` and
     /// `<runs>/table.md` from the run folders `<runs>/<setup>/<world>/seed<k>/`.
     Fig4 {
@@ -424,6 +430,12 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::TrainP3(req) => println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?),
+        Command::Curves { runs } => {
+            for run in runs {
+                crate::train::redraw_curves(&run)?;
+                println!("{}: written", run.join("curves.png").display());
+            }
+        }
         Command::Fig4 { runs } => println!("{}\n{}: written", crate::fig4::write(&runs)?, runs.join("fig4.png").display()),
         Command::Report { results, trials, seed, out, shield_margin, reuse_evaluations } => {
             let table = crate::report::run(&ReportRequest { results, trials, seed, out: out.clone(), shield_margin, reuse_evaluations })?;

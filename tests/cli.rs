@@ -225,6 +225,12 @@ fn vae_commands_collect_train_resume_and_evaluate() {
     }
     assert!(v.get("target_recall").is_some());
     assert!(is_png(&png));
+    // A figure: pairs four to a row at 192 px a grid (8 here: none of these grids holds the
+    // target), and a title in the strip above them.
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert!(img.width() > 4 * 2 * 192 && img.height() > 2 * 192, "{:?}", img.dimensions());
+    let ink = (0..img.width()).flat_map(|x| (0..60).map(move |y| (x, y))).filter(|&(x, y)| img.get_pixel(x, y).0.iter().all(|&c| c < 100)).count();
+    assert!(ink > 200, "title text: {ink} dark px");
 
     // The far weights are not the near VAE, and a run folder without a checkpoint cannot resume.
     let out = hrlnav(&["vae-eval", "--grid", "far", "--weights", run.join("vae.bpk").to_str().unwrap(), "--data", data.to_str().unwrap()]);

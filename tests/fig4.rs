@@ -4,7 +4,7 @@
 
 use std::fs;
 
-use hrlnav::fig4::{Curve, average, write};
+use hrlnav::fig4::{Curve, average, spread, write};
 use hrlnav::render::chart::{Chart, Series};
 
 fn metrics(rows: &[(u64, f64, f64)]) -> String {
@@ -30,14 +30,19 @@ fn the_figure_averages_the_seeds_and_the_table_gives_their_final_windows() {
     seed("frozen", "mazes", 0, &rows(1.0));
     let a = Curve::read(&root.join("frozen/rooms/seed0/metrics.csv")).unwrap();
     let b = Curve::read(&root.join("frozen/rooms/seed1/metrics.csv")).unwrap();
-    let avg = average(&[a, b]);
+    let avg = average(&[a.clone(), b.clone()]);
     assert_eq!(avg.step.len(), 11, "the rows every seed has");
     assert!(avg.reward.iter().all(|&r| r == 3.0));
+    let band = spread(&[a, b]);
+    assert_eq!(band.len(), 11);
+    assert!(band.iter().all(|&(_, lo, hi)| (lo - 2.0).abs() < 1e-9 && (hi - 4.0).abs() < 1e-9), "mean 3 ± 1 over the seeds: {band:?}");
     let md = write(&root).unwrap();
     assert!(md.contains("| pretrained encoder, frozen | rooms | 2 | 0.00 M | 3.00 ± 1.00 | 0.500 ± 0.000 |"), "{md}");
     assert!(md.contains("| pretrained encoder, frozen | mazes | 1 |"), "{md}");
     assert!(md.contains("| recurrent layer (GRU) | rooms | 0 | not run |"), "{md}");
-    assert!(root.join("fig4.png").is_file() && root.join("table.md").is_file());
+    assert!(root.join("fig4.png").is_file() && root.join("table.md").is_file() && root.join("fig4-rooms.svg").is_file());
+    let img = image::open(root.join("fig4.png")).unwrap();
+    assert_eq!(img.height(), 2 * hrlnav::render::chart::HEIGHT, "a panel per world");
     fs::write(root.join("frozen/mazes/seed0/metrics.csv"), "step,success_rate,mean_return\n100,0.5,lots\n").unwrap();
     let err = format!("{:#}", write(&root).unwrap_err());
     assert!(err.contains("frozen/mazes/seed0/metrics.csv") && err.contains("`lots` is not a number"), "{err}");
@@ -53,8 +58,10 @@ fn a_dashed_series_leaves_gaps_where_a_solid_one_does_not() {
             x_label: String::new(),
             y_label: String::new(),
             series: vec![Series { name: "s".into(), color: [200, 0, 0], points, dashed }],
+            bands: Vec::new(),
+            x_range: None,
         };
-        chart.draw().pixels().filter(|p| p.0 == [200, 0, 0]).count()
+        chart.draw().unwrap().pixels().filter(|p| p.0 == [200, 0, 0]).count()
     };
     let (solid, dashed) = (ink(false), ink(true));
     assert!(dashed > 0 && (dashed as f64) < 0.8 * solid as f64, "dashed {dashed} px, solid {solid} px");

@@ -1,23 +1,49 @@
-//! Line charts as PNG (loss and learning curves): axes with round-numbered ticks, one
-//! coloured line per series and a legend, text in the embedded Hack font.
+//! Line charts (loss and learning curves, Fig. 4), drawn with plotters into a PNG or an SVG:
+//! the title and what the y axis measures above the plot, round-numbered ticks (env steps in
+//! k and M), one line per series (dashed where asked) over shaded bands (a spread over seeds),
+//! and a legend in the corner the data leave emptiest. Text is set in the embedded font.
 
+use std::ops::Range;
 use std::path::Path;
 
-use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
-use anyhow::Result;
-use glam::Vec2;
+use anyhow::{Result, anyhow};
 use image::{Rgb, RgbImage};
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
 
-use super::{line, put};
+use super::typeset::{FONT, bitmap, register_font, text_width};
+use crate::fsutil::write_atomic;
 
-const WIDTH: u32 = 800;
-const HEIGHT: u32 = 480;
-/// Plot area inside the picture: left, top, right, bottom margins, px.
-const MARGINS: (f32, f32, f32, f32) = (80.0, 40.0, 20.0, 50.0);
-const TEXT_PX: f32 = 14.0;
-const TICKS: usize = 6;
-const INK: Rgb<u8> = Rgb([40, 40, 40]);
-const GRIDLINE: Rgb<u8> = Rgb([225, 225, 225]);
+/// A chart's size, px (a stack of them is `HEIGHT` per chart).
+pub const WIDTH: u32 = 960;
+pub const HEIGHT: u32 = 540;
+/// Text sizes as plotters reads them (1.24 times the em), px: at 960 px across a paper's
+/// column (about 250 pt) the title reads at about 6 pt.
+const TITLE_TEXT: f64 = 23.0;
+const TEXT: f64 = 20.0;
+/// The strip above the plot that holds the title and the y axis's label, px.
+pub const HEADER: u32 = 70;
+const MARGIN: i32 = 14;
+const INK: RGBColor = RGBColor(40, 40, 40);
+const GRIDLINE: RGBColor = RGBColor(225, 225, 225);
+const LINE_WIDTH: u32 = 2;
+/// Dash and gap lengths of a dashed series, px.
+const DASH: (u32, u32) = (10, 6);
+/// How opaque a band's shade is.
+const BAND_ALPHA: f64 = 0.2;
+/// The strips below and left of the plot for the ticks and the x axis's label, px.
+const X_TICKS: u32 = 36;
+const X_LABELS: u32 = 64;
+const Y_LABELS: u32 = 84;
+/// The plot's size within a chart with an x label, px, which places the legend.
+const PLOT: (f64, f64) = ((WIDTH as i32 - 2 * MARGIN - 10 - Y_LABELS as i32) as f64, (HEIGHT - HEADER - X_LABELS) as f64);
+/// The legend's text size, swatch width, margin and row height, px (plotters' legend rows are
+/// about the text's size apart, plus its spacing).
+const LEGEND_TEXT: f64 = TEXT * 0.9;
+const LEGEND_SWATCH: f64 = 36.0;
+const LEGEND_MARGIN: f64 = 12.0;
+const LEGEND_ROW: f64 = LEGEND_TEXT + 8.0;
 
 /// One line of a chart.
 #[derive(Debug, Clone)]
@@ -30,6 +56,16 @@ pub struct Series {
     pub dashed: bool,
 }
 
+/// A shaded range beneath the lines, such as the spread of a curve over training seeds.
+#[derive(Debug, Clone)]
+pub struct Band {
+    /// Its legend entry; none when empty.
+    pub name: String,
+    pub color: [u8; 3],
+    /// `(x, low, high)` in data units; points with a non-finite value are skipped.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
 #[derive(Debug, Clone)]
 pub struct Chart {
     pub title: String,
@@ -37,93 +73,192 @@ pub struct Chart {
     /// What the y axis measures, written above it.
     pub y_label: String,
     pub series: Vec<Series>,
+    pub bands: Vec<Band>,
+    /// The x axis's range, data units; the data's extent where none (panels of one run share
+    /// their steps so).
+    pub x_range: Option<(f64, f64)>,
 }
 
-/// Tick values covering `[lo, hi]` at a step of 1, 2 or 5 times a power of ten.
-fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let raw = (hi - lo) / TICKS as f64;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].into_iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    (first..=last).map(|k| k as f64 * step).collect()
-}
-
+/// A tick's label: three decimals at most, thousands as k and millions as M.
 fn label(v: f64) -> String {
-    if v == 0.0 || (1e-2..1e5).contains(&v.abs()) { format!("{}", (v * 1000.0).round() / 1000.0) } else { format!("{v:.1e}") }
+    let round = |v: f64| format!("{}", (v * 1000.0).round() / 1000.0 + 0.0);
+    match v.abs() {
+        a if a >= 1e6 => format!("{} M", round(v / 1e6)),
+        a if a >= 1e4 => format!("{} k", round(v / 1e3)),
+        a if a == 0.0 || a >= 1e-2 => round(v),
+        _ => format!("{v:.1e}"),
+    }
+}
+
+fn rgb(c: [u8; 3]) -> RGBColor {
+    RGBColor(c[0], c[1], c[2])
 }
 
 impl Chart {
-    pub fn draw(&self) -> RgbImage {
-        let mut img = RgbImage::from_pixel(WIDTH, HEIGHT, Rgb([255, 255, 255]));
-        let font = FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR).expect("the embedded font parses");
-        let finite = || self.series.iter().flat_map(|s| s.points.iter()).filter(|(x, y)| x.is_finite() && y.is_finite());
+    /// Every finite point the chart draws, bands' edges included.
+    fn points(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let lines = self.series.iter().flat_map(|s| s.points.iter().copied());
+        let bands = self.bands.iter().flat_map(|b| b.points.iter().filter(|p| p.0.is_finite()).flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]));
+        lines.chain(bands).filter(|(x, y)| x.is_finite() && y.is_finite())
+    }
+
+    /// The data's extent (or `x_range`), y padded by 5 % either side; the unit square without
+    /// data.
+    fn extent(&self) -> (Range<f64>, Range<f64>) {
         let (mut x0, mut x1, mut y0, mut y1) =
-            finite().fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), &(x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)));
+            self.points().fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), (x, y)| (a.min(x), b.max(x), c.min(y), d.max(y)));
         if x0 > x1 {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        if let Some((a, b)) = self.x_range {
+            (x0, x1) = (a, b);
         }
         if x1 - x0 < 1e-12 {
             x1 = x0 + 1.0;
         }
         let pad = ((y1 - y0) * 0.05).max(1e-9);
-        (y0, y1) = (y0 - pad, y1 + pad);
-        let (ml, mt, mr, mb) = MARGINS;
-        let (pw, ph) = (WIDTH as f32 - ml - mr, HEIGHT as f32 - mt - mb);
-        let to_px = |x: f64, y: f64| Vec2::new(ml + ((x - x0) / (x1 - x0)) as f32 * pw, mt + ph - ((y - y0) / (y1 - y0)) as f32 * ph);
-
-        for t in ticks(y0, y1) {
-            let p = to_px(x0, t);
-            line(&mut img, p, Vec2::new(ml + pw, p.y), 0.5, GRIDLINE);
-            let s = label(t);
-            text(&mut img, &font, &s, Vec2::new(ml - 6.0 - text_width(&font, &s), p.y - TEXT_PX / 2.0), INK);
-        }
-        for t in ticks(x0, x1) {
-            let p = to_px(t, y0);
-            line(&mut img, Vec2::new(p.x, mt), Vec2::new(p.x, mt + ph), 0.5, GRIDLINE);
-            let s = label(t);
-            text(&mut img, &font, &s, Vec2::new(p.x - text_width(&font, &s) / 2.0, mt + ph + 6.0), INK);
-        }
-        let corners = [Vec2::new(ml, mt), Vec2::new(ml + pw, mt), Vec2::new(ml + pw, mt + ph), Vec2::new(ml, mt + ph)];
-        for k in 0..4 {
-            line(&mut img, corners[k], corners[(k + 1) % 4], 0.6, INK);
-        }
-        for s in &self.series {
-            let color = Rgb(s.color);
-            let pts: Vec<Vec2> = s.points.iter().filter(|(x, y)| x.is_finite() && y.is_finite()).map(|&(x, y)| to_px(x, y)).collect();
-            let mut along = 0.0;
-            for w in pts.windows(2) {
-                if s.dashed {
-                    dashes(&mut img, w[0], w[1], &mut along, color);
-                } else {
-                    line(&mut img, w[0], w[1], 1.0, color);
-                }
-            }
-            if let [p] = pts[..] {
-                line(&mut img, p, p, 2.0, color);
-            }
-        }
-        let legend_w = self.series.iter().map(|s| text_width(&font, &s.name)).fold(0.0, f32::max) + 36.0;
-        for (k, s) in self.series.iter().enumerate() {
-            let y = mt + 8.0 + k as f32 * (TEXT_PX + 4.0);
-            let x = ml + pw - legend_w;
-            let (a, b) = (Vec2::new(x, y + TEXT_PX / 2.0), Vec2::new(x + 20.0, y + TEXT_PX / 2.0));
-            if s.dashed {
-                dashes(&mut img, a, b, &mut 0.0, Rgb(s.color));
-            } else {
-                line(&mut img, a, b, 1.5, Rgb(s.color));
-            }
-            text(&mut img, &font, &s.name, Vec2::new(x + 26.0, y), INK);
-        }
-        text(&mut img, &font, &self.title, Vec2::new(ml, 4.0), INK);
-        text(&mut img, &font, &self.y_label, Vec2::new(8.0, mt - TEXT_PX - 6.0), INK);
-        text(&mut img, &font, &self.x_label, Vec2::new(ml + pw / 2.0 - text_width(&font, &self.x_label) / 2.0, HEIGHT as f32 - 22.0), INK);
-        img
+        (x0..x1, y0 - pad..y1 + pad)
     }
 
-    /// Draws the chart into a PNG at `path`, atomically.
+    /// The legend's entries: named bands and series.
+    fn legend_names(&self) -> Vec<&str> {
+        let bands = self.bands.iter().map(|b| b.name.as_str());
+        bands.chain(self.series.iter().map(|s| s.name.as_str())).filter(|n| !n.is_empty()).collect()
+    }
+
+    /// The legend's box as shares of the plot's width and height.
+    fn legend_share(&self) -> (f64, f64) {
+        let names = self.legend_names();
+        let widest = names.iter().map(|n| text_width(n, LEGEND_TEXT)).fold(0.0f32, f32::max) as f64;
+        let (w, h) = (widest + LEGEND_SWATCH + 3.0 * LEGEND_MARGIN, names.len() as f64 * LEGEND_ROW + 2.0 * LEGEND_MARGIN);
+        (w / PLOT.0, h / PLOT.1)
+    }
+
+    /// Where the legend goes: the corner whose legend-sized box holds no point, the upper right
+    /// first; where every corner holds some, the upper right over a y axis raised by the box's
+    /// height, so that the legend covers no data. Returns the corner and the y range.
+    fn legend_place(&self, x: &Range<f64>, y: Range<f64>) -> (SeriesLabelPosition, Range<f64>) {
+        let (w, h) = self.legend_share();
+        let corners = [
+            (SeriesLabelPosition::UpperRight, true, true),
+            (SeriesLabelPosition::UpperLeft, false, true),
+            (SeriesLabelPosition::LowerRight, true, false),
+            (SeriesLabelPosition::LowerLeft, false, false),
+        ];
+        let inside = |right: bool, upper: bool, (px, py): (f64, f64)| {
+            let (u, v) = ((px - x.start) / (x.end - x.start), (py - y.start) / (y.end - y.start));
+            (if right { u >= 1.0 - w } else { u <= w }) && (if upper { v >= 1.0 - h } else { v <= h })
+        };
+        for (corner, right, upper) in corners {
+            if !self.points().any(|p| inside(right, upper, p)) {
+                return (corner, y);
+            }
+        }
+        let raised = y.end + (y.end - y.start) * h / (1.0 - h).max(0.2);
+        (SeriesLabelPosition::UpperRight, y.start..raised)
+    }
+
+    /// Draws the chart on `root`.
+    fn plot<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let (header, body) = root.split_vertically(HEADER);
+        // A long title shrinks to the width rather than run off the picture.
+        let room = (WIDTH as i32 - 2 * MARGIN) as f32;
+        let title = TITLE_TEXT * (room / text_width(&self.title, TITLE_TEXT).max(1.0)).min(1.0) as f64;
+        header.draw_text(&self.title, &TextStyle::from((FONT, title).into_font()).color(&INK), (MARGIN, 8))?;
+        header.draw_text(&self.y_label, &TextStyle::from((FONT, TEXT).into_font()).color(&INK), (MARGIN, 8 + TITLE_TEXT as i32 + 6))?;
+        let (x, y) = self.extent();
+        let (corner, y) = if self.legend_names().is_empty() { (SeriesLabelPosition::UpperRight, y) } else { self.legend_place(&x, y) };
+        let mut chart = ChartBuilder::on(&body)
+            .margin_left(MARGIN)
+            .margin_right(MARGIN + 10)
+            .x_label_area_size(if self.x_label.is_empty() { X_TICKS } else { X_LABELS })
+            .y_label_area_size(Y_LABELS)
+            .build_cartesian_2d(x, y)?;
+        let tick_label = |v: &f64| label(*v);
+        let mut mesh = chart.configure_mesh();
+        mesh.max_light_lines(0)
+            .bold_line_style(GRIDLINE)
+            .axis_style(INK)
+            .label_style(TextStyle::from((FONT, TEXT).into_font()).color(&INK))
+            .axis_desc_style(TextStyle::from((FONT, TEXT).into_font()).color(&INK))
+            .x_labels(7)
+            .y_labels(7)
+            .x_label_formatter(&tick_label)
+            .y_label_formatter(&tick_label);
+        if !self.x_label.is_empty() {
+            mesh.x_desc(self.x_label.as_str());
+        }
+        mesh.draw()?;
+        let mut named = 0;
+        for b in &self.bands {
+            let shade = rgb(b.color).mix(BAND_ALPHA);
+            let kept: Vec<(f64, f64, f64)> = b.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite()).collect();
+            let outline: Vec<(f64, f64)> = kept.iter().map(|p| (p.0, p.2)).chain(kept.iter().rev().map(|p| (p.0, p.1))).collect();
+            let anno = chart.draw_series(std::iter::once(Polygon::new(outline, shade.filled())))?;
+            if !b.name.is_empty() {
+                named += 1;
+                anno.label(b.name.as_str()).legend(move |(x, y)| Rectangle::new([(x, y - 8), (x + 28, y + 8)], shade.filled()));
+            }
+        }
+        for s in &self.series {
+            let style = rgb(s.color).stroke_width(LINE_WIDTH);
+            let points: Vec<(f64, f64)> = s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+            let anno = if let [p] = points[..] {
+                chart.draw_series(std::iter::once(Circle::new(p, 3, rgb(s.color).filled())))?
+            } else if s.dashed {
+                chart.draw_series(std::iter::once(DashedPathElement::new(points, DASH.0, DASH.1, style)))?
+            } else {
+                chart.draw_series(std::iter::once(PathElement::new(points, style)))?
+            };
+            if !s.name.is_empty() {
+                named += 1;
+                let anno = anno.label(s.name.as_str());
+                if s.dashed {
+                    anno.legend(move |(x, y)| DashedPathElement::new(vec![(x, y), (x + 28, y)], 7, 4, style));
+                } else {
+                    anno.legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 28, y)], style));
+                }
+            }
+        }
+        if named > 0 {
+            chart
+                .configure_series_labels()
+                .position(corner)
+                .margin(LEGEND_MARGIN as u32)
+                .legend_area_size(LEGEND_SWATCH as u32)
+                .label_font(TextStyle::from((FONT, LEGEND_TEXT).into_font()).color(&INK))
+                .background_style(WHITE.mix(0.85))
+                .border_style(GRIDLINE)
+                .draw()?;
+        }
+        Ok(())
+    }
+
+    /// The chart as pixels.
+    pub fn draw(&self) -> Result<RgbImage> {
+        bitmap((WIDTH, HEIGHT), |root| self.plot(root).map_err(|e| anyhow!("drawing the chart `{}`: {e}", self.title)))
+    }
+
+    /// The chart as an SVG document.
+    pub fn svg(&self) -> Result<String> {
+        register_font();
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, (WIDTH, HEIGHT)).into_drawing_area();
+            self.plot(&root).map_err(|e| anyhow!("drawing the chart `{}`: {e}", self.title))?;
+            root.present().map_err(|e| anyhow!("drawing the chart `{}`: {e}", self.title))?;
+        }
+        Ok(text)
+    }
+
+    /// Writes the chart to `path`, atomically: SVG where its extension is `svg`, PNG otherwise.
     pub fn save(&self, path: &Path) -> Result<()> {
-        super::save_png(&self.draw(), path)
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("svg")) {
+            write_atomic(path, self.svg()?.as_bytes())
+        } else {
+            super::save_png(&self.draw()?, path)
+        }
     }
 }
 
@@ -131,56 +266,9 @@ impl Chart {
 pub fn save_stack(charts: &[Chart], path: &Path) -> Result<()> {
     let mut img = RgbImage::from_pixel(WIDTH, HEIGHT * charts.len().max(1) as u32, Rgb([255, 255, 255]));
     for (k, chart) in charts.iter().enumerate() {
-        image::imageops::replace(&mut img, &chart.draw(), 0, (k as u32 * HEIGHT) as i64);
+        image::imageops::replace(&mut img, &chart.draw()?, 0, (k as u32 * HEIGHT) as i64);
     }
     super::save_png(&img, path)
-}
-
-/// Dash and gap lengths of a dashed series, px.
-const DASH: (f32, f32) = (7.0, 5.0);
-
-/// The segment `a`–`b` in dashes, `along` the length of its polyline drawn so far (so that the
-/// pattern runs on across segments).
-fn dashes(img: &mut RgbImage, a: Vec2, b: Vec2, along: &mut f32, color: Rgb<u8>) {
-    let (len, period) = (a.distance(b), DASH.0 + DASH.1);
-    let mut t = 0.0;
-    while t < len {
-        let phase = (*along + t) % period;
-        let step = if phase < DASH.0 { DASH.0 - phase } else { period - phase };
-        let end = (t + step).min(len);
-        if phase < DASH.0 {
-            line(img, a.lerp(b, t / len), a.lerp(b, end / len), 1.0, color);
-        }
-        t = end;
-    }
-    *along += len;
-}
-
-fn text_width(font: &FontRef, s: &str) -> f32 {
-    let f = font.as_scaled(PxScale::from(TEXT_PX));
-    s.chars().map(|c| f.h_advance(f.glyph_id(c))).sum()
-}
-
-/// Writes `s` with its top-left corner at `at`, blending glyph coverage over the background.
-fn text(img: &mut RgbImage, font: &FontRef, s: &str, at: Vec2, color: Rgb<u8>) {
-    let f = font.as_scaled(PxScale::from(TEXT_PX));
-    let mut x = at.x;
-    for c in s.chars() {
-        let glyph = f.glyph_id(c).with_scale_and_position(TEXT_PX, point(x, at.y + f.ascent()));
-        x += f.h_advance(glyph.id);
-        if let Some(outline) = font.outline_glyph(glyph) {
-            let b = outline.px_bounds();
-            outline.draw(|gx, gy, coverage| {
-                let (px, py) = (b.min.x as i64 + gx as i64, b.min.y as i64 + gy as i64);
-                if px < 0 || py < 0 || px as u32 >= img.width() || py as u32 >= img.height() {
-                    return;
-                }
-                let bg = *img.get_pixel(px as u32, py as u32);
-                let mix = |k: usize| (bg.0[k] as f32 + (color.0[k] as f32 - bg.0[k] as f32) * coverage.clamp(0.0, 1.0)).round() as u8;
-                put(img, px, py, Rgb([mix(0), mix(1), mix(2)]));
-            });
-        }
-    }
 }
 
 /// Savitzky–Golay smoothing (as the paper's learning curves, Fig. 4): each point becomes

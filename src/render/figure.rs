@@ -6,7 +6,6 @@
 //! [`super::animation`] animates the same drawing.
 
 use std::path::Path;
-use std::sync::Once;
 
 use anyhow::{Result, anyhow};
 use glam::Vec2;
@@ -16,7 +15,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::typeset::{Typeset, text_width};
+use super::typeset::{FONT, bitmap, register_font, text_width};
 use crate::eval::RecordedEpisode;
 use crate::fsutil::write_atomic;
 use crate::sim::sensor::{HitClass, LidarSpec};
@@ -37,8 +36,6 @@ pub struct Figure<'a> {
     pub scan_at: Vec<usize>,
 }
 
-/// The family the embedded font is registered under; SVG viewers fall back to theirs.
-pub(crate) const FONT: &str = "sans-serif";
 /// Text sizes as plotters reads them: 1.24 times the em, px.
 const TEXT: f64 = 21.0;
 const CAPTION_TEXT: f64 = 22.5;
@@ -206,16 +203,7 @@ impl Figure<'_> {
 
     /// `view` as pixels.
     pub(crate) fn rgb(&self, view: &View) -> Result<RgbImage> {
-        register_font();
-        let (w, h) = (view.layout.width, view.layout.height);
-        let mut buf = vec![0u8; w as usize * h as usize * 3];
-        {
-            let font = ab_glyph::FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT)?;
-            let root = Typeset { inner: BitMapBackend::with_buffer(&mut buf, (w, h)), font }.into_drawing_area();
-            self.draw(&root, view).map_err(|e| anyhow!("drawing the figure: {e}"))?;
-            root.present().map_err(|e| anyhow!("drawing the figure: {e}"))?;
-        }
-        RgbImage::from_raw(w, h, buf).ok_or_else(|| anyhow!("figure buffer of the wrong size"))
+        bitmap((view.layout.width, view.layout.height), |root| self.draw(root, view).map_err(|e| anyhow!("drawing the figure: {e}")))
     }
 
     /// The still figure as an SVG document.
@@ -350,16 +338,6 @@ impl Figure<'_> {
         }
         Ok(())
     }
-}
-
-/// Registers the embedded font once per process.
-fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        if plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_err() {
-            panic!("the embedded font parses");
-        }
-    });
 }
 
 /// `path` without the points in the middle of straight runs: the raster path moves one cell

@@ -2,25 +2,23 @@
 //! the hierarchy's goals as green markers and subgoals as small dots, as in the paper's
 //! Fig. 1 and 3), and optionally the robot-centric far and near grids of the last step beside
 //! it ([`save_episode`]: `eval --png`, `eval --failures`, `render --grids`); grids beside their VAE
-//! reconstructions ([`save_reconstructions`]); learning curves ([`chart`]); paper figures of
+//! reconstructions ([`reconstructions`]); learning curves ([`chart`]); paper figures of
 //! an episode as PNG or SVG ([`figure`]) and its animation ([`animation`]).
 
 pub mod animation;
 pub mod chart;
 pub mod figure;
+pub mod reconstructions;
 mod typeset;
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use burn::tensor::{Device, Tensor, TensorData};
 use glam::Vec2;
 use image::{Rgb, RgbImage};
 
 use crate::fsutil::write_atomic;
 use crate::sim::sensor::{GRID_CHANNELS, GridSpec, OCCUPIED, UNKNOWN};
-use crate::vae::data::{GridSet, has_target};
-use crate::vae::{GridKind, TrainedVae};
 use crate::world::World;
 use crate::world::geometry::{Pose, Rect};
 
@@ -124,33 +122,26 @@ pub(crate) fn save_png(img: &RgbImage, path: &Path) -> Result<()> {
     write_atomic(path, &bytes)
 }
 
-/// Side of a grid in [`save_grid_pairs`], px.
-const PAIR_PANEL: u32 = 128;
-/// Pairs per row in [`save_grid_pairs`].
-const PAIRS_PER_ROW: u32 = 4;
-
-/// Grids `[2, size, size]` in pairs side by side (an input and its reconstruction), four
-/// pairs per row, as a PNG at `path`.
-pub fn save_grid_pairs(pairs: &[(&[f32], &[f32])], size: u32, path: &Path) -> Result<()> {
-    let rows = (pairs.len() as u32).div_ceil(PAIRS_PER_ROW).max(1);
-    let pair_w = 2 * PAIR_PANEL + MARGIN / 2;
-    let w = MARGIN + PAIRS_PER_ROW * (pair_w + MARGIN);
-    let h = MARGIN + rows * (PAIR_PANEL + MARGIN);
-    let mut img = RgbImage::from_pixel(w, h, BACKGROUND);
-    for (k, (input, output)) in pairs.iter().enumerate() {
-        let (col, row) = (k as u32 % PAIRS_PER_ROW, k as u32 / PAIRS_PER_ROW);
-        let (x0, y0) = (MARGIN + col * (pair_w + MARGIN), MARGIN + row * (PAIR_PANEL + MARGIN));
-        draw_grid(&mut img, input, size, PAIR_PANEL, x0, y0);
-        draw_grid(&mut img, output, size, PAIR_PANEL, x0 + PAIR_PANEL + MARGIN / 2, y0);
-    }
-    save_png(&img, path)
-}
-
 fn draw_robot(img: &mut RgbImage, frame: &MapFrame, pose: Pose, radius: f32, color: Rgb<u8>) {
     let c = frame.px(pose.position);
     ring(img, c, radius * SCALE, 1.5, color);
     let tip = frame.px(pose.position + Vec2::from_angle(pose.theta) * radius);
     line(img, c, tip, 1.5, color);
+}
+
+/// The colour of cell `i` of a `[2, size, size]` grid of `cells` cells a channel: the target
+/// over occupancy.
+fn cell_color(grid: &[f32], cells: usize, i: usize) -> Rgb<u8> {
+    let occ = grid[i];
+    if grid[cells + i] > 0.5 {
+        TARGET
+    } else if occ >= OCCUPIED {
+        GRID_OCCUPIED
+    } else if occ >= UNKNOWN {
+        GRID_UNKNOWN
+    } else {
+        GRID_FREE
+    }
 }
 
 /// A `[2, H, W]` grid as a `GRID_PANEL`-pixel square, robot in the centre facing right.
@@ -162,16 +153,7 @@ fn draw_grid(img: &mut RgbImage, grid: &[f32], size: u32, panel: u32, x0: u32, y
     let px = panel as f32 / n as f32;
     for row in 0..n {
         for col in 0..n {
-            let occ = grid[row * n + col];
-            let color = if grid[cells + row * n + col] > 0.5 {
-                TARGET
-            } else if occ >= OCCUPIED {
-                GRID_OCCUPIED
-            } else if occ >= UNKNOWN {
-                GRID_UNKNOWN
-            } else {
-                GRID_FREE
-            };
+            let color = cell_color(grid, cells, row * n + col);
             let a = Vec2::new(x0 as f32 + col as f32 * px, y0 as f32 + row as f32 * px);
             fill_rect(img, a, a + px, color);
         }
@@ -228,20 +210,4 @@ pub(crate) fn line(img: &mut RgbImage, a: Vec2, b: Vec2, half_width: f32, color:
             }
         }
     }
-}
-
-/// The first 16 samples of `set` (those with a target first) beside their reconstructions by
-/// `trained`, as a PNG at `path` (`hrlnav vae-eval --png`).
-pub fn save_reconstructions(trained: &TrainedVae, set: &GridSet, grid: GridKind, device: &Device, path: &Path) -> Result<()> {
-    const SHOWN: usize = 16;
-    let with_target = (0..set.len()).filter(|&i| has_target(set.grid(grid, i)));
-    let picked: Vec<usize> = with_target.take(SHOWN / 2).chain((0..set.len()).filter(|&i| !has_target(set.grid(grid, i))).take(SHOWN / 2)).collect();
-    let s = trained.config.size;
-    let inputs = set.batch(grid, &picked);
-    let x = Tensor::<4>::from_data(TensorData::new(inputs.clone(), [picked.len(), GRID_CHANNELS, s, s]), device);
-    let logits = trained.vae.reconstruct(x).into_data().try_into_vec::<f32>().expect("f32 logits");
-    let outputs = crate::vae::decode_grids(&logits, s);
-    let floats = GRID_CHANNELS * s * s;
-    let pairs: Vec<(&[f32], &[f32])> = inputs.chunks_exact(floats).zip(outputs.chunks_exact(floats)).collect();
-    save_grid_pairs(&pairs, s as u32, path)
 }

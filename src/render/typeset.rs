@@ -3,9 +3,43 @@
 //! text through this wrapper, which places glyphs as ab_glyph lays them out (bearings and
 //! kerning) in the embedded font and hands every other call to the backend it wraps.
 
+use std::sync::Once;
+
 use ab_glyph::{Font, FontRef, Glyph, PxScale, ScaleFont, point};
+use anyhow::{Result, anyhow};
+use image::RgbImage;
+use plotters::coord::Shift;
+use plotters::prelude::{BitMapBackend, DrawingArea, IntoDrawingArea};
+use plotters::style::FontStyle;
 use plotters_backend::text_anchor::{HPos, VPos};
 use plotters_backend::{BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingBackend, DrawingErrorKind};
+
+/// The family the embedded font is registered under; SVG viewers fall back to theirs.
+pub(crate) const FONT: &str = "sans-serif";
+
+/// Registers the embedded font with plotters once per process (it sizes legends with it).
+pub(crate) fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font(FONT, FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_err() {
+            panic!("the embedded font parses");
+        }
+    });
+}
+
+/// A `size` (width, height) picture drawn by `draw` on plotters' bitmap backend, its text set
+/// in the embedded font.
+pub(crate) fn bitmap(size: (u32, u32), draw: impl FnOnce(&DrawingArea<Typeset<'_, BitMapBackend<'_>>, Shift>) -> Result<()>) -> Result<RgbImage> {
+    register_font();
+    let mut buf = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let font = FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT)?;
+        let root = Typeset { inner: BitMapBackend::with_buffer(&mut buf, size), font }.into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(|e| anyhow!("drawing: {e}"))?;
+    }
+    RgbImage::from_raw(size.0, size.1, buf).ok_or_else(|| anyhow!("a picture buffer of the wrong size"))
+}
 
 /// `B` with its text set in `font`.
 pub(crate) struct Typeset<'f, B> {

@@ -235,7 +235,7 @@ impl FlatTrainer {
                 policy: self.agent.policy_entries("")?,
                 policy_format: FLAT_POLICY_FORMAT,
                 metrics_csv: metrics_csv(&self.log),
-                curves: learning_curves(&format!("flat agent, {}", self.cfg.sim.world.kind.name()), &self.log),
+                curves: learning_curves(&super::curves::chart_title(&self.cfg), &self.log),
             },
         )
     }

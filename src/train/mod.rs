@@ -2,10 +2,12 @@
 //! the training loop, shared by the flat agent ([`flat`]) and the hierarchy ([`hrl`]). The run
 //! config and the run folder's layout are [`crate::run`]'s.
 
+pub mod curves;
 pub mod device;
 pub mod flat;
 pub mod hac;
 pub mod hrl;
+pub mod metrics_file;
 pub mod p3;
 pub mod stop;
 pub mod validation;
@@ -17,12 +19,13 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
 use crate::config::CurriculumConfig;
-use crate::render::chart::{Chart, Series, savitzky_golay};
+use crate::render::chart::Chart;
 use crate::rl::losses::LossLog;
 pub use crate::run::{AgentKind, CurriculumSchedule, FlatSettings, RunConfig, RunSections, TRAIN_TOML, TrainSettings};
 use crate::run::{CHECKPOINT_FILE, POLICY_FILE, RunFolder};
 use crate::sim::EpisodeInfo;
 use crate::vae::GridKind;
+pub use curves::learning_curves;
 use device::{DeviceKind, TrainDevice};
 use flat::FlatTrainer;
 use hrl::HrlTrainer;
@@ -199,35 +202,20 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
     let policy = Writer::new(f.policy).with_metadata("format", f.policy_format).into_bytes().context("cannot encode the policy")?;
     write_atomic(&dir.join(POLICY_FILE), &policy)?;
     write_atomic(&dir.join("metrics.csv"), f.metrics_csv.as_bytes())?;
-    let mut curves = f.curves;
-    // A picture read apart from its folder still says which run and seed it is.
-    let name: Vec<String> = dir.components().rev().take(2).map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
-    let run = name.into_iter().rev().collect::<Vec<_>>().join("/");
-    let validated = dir.join(validation::VALIDATION_CSV);
-    if validated.is_file() {
-        let text = std::fs::read_to_string(&validated).with_context(|| format!("reading {}", validated.display()))?;
-        curves.push(validation_chart(&validation::read_points(&text), &f.cfg.run.train));
-    }
-    for c in &mut curves {
-        c.title = format!("{run} (seed {}): {}", f.cfg.run.train.seed, c.title);
-    }
-    crate::render::chart::save_stack(&curves, &dir.join("curves.png"))
+    curves::save(dir, f.cfg, f.curves)
 }
 
-/// Validation success and SPL against env steps, the panel `validation.csv` adds.
-fn validation_chart(points: &[(f64, f64, f64)], train: &TrainSettings) -> Chart {
-    let series = |name: &str, color: [u8; 3], f: fn(&(f64, f64, f64)) -> f64| Series {
-        name: name.into(),
-        color,
-        points: points.iter().map(|p| (p.0, f(p))).collect(),
-        dashed: false,
+/// Draws `dir/curves.png` again from the files the run holds (`config.toml`, `metrics.csv`,
+/// `validation.csv`), as its trainer would now: `hrlnav curves`.
+pub fn redraw_curves(dir: &Path) -> Result<()> {
+    let run = RunFolder::open(dir)?;
+    let table = metrics_file::MetricsTable::read(&dir.join("metrics.csv"))?;
+    let title = curves::chart_title(&run.cfg);
+    let charts = match run.cfg.run.agent {
+        AgentKind::Flat => learning_curves(&title, &table.rows()?),
+        AgentKind::Hrl => hrl::curves(&title, &hrl::read_rows(&table)?),
     };
-    Chart {
-        title: format!("validation: {} trials from seed {}, deterministic policy", train.validate_trials, train.validate_seed),
-        x_label: "env steps".into(),
-        y_label: "validation success, SPL".into(),
-        series: vec![series("success", [30, 90, 220], |p| p.1), series("SPL", [220, 120, 30], |p| p.2)],
-    }
+    curves::save(dir, &run.cfg, charts)
 }
 
 /// What the training loop needs of a trainer.
@@ -365,7 +353,7 @@ mod nan_as_null {
 
 /// One row of `metrics.csv`: the episodes that ended and the updates made since the row
 /// before; rates and means are NaN (empty in the CSV) when no episode ended.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct MetricsRow {
     pub step: u64,
     /// Episodes ended in total.
@@ -488,10 +476,6 @@ impl Window {
     }
 }
 
-/// Points per Savitzky–Golay window of the learning curves (odd), and its degree.
-const SMOOTH_WINDOW: usize = 21;
-const SMOOTH_ORDER: usize = 2;
-
 /// A row of a training run's `metrics.csv`: the flat agent's [`MetricsRow`], the hierarchy's
 /// [`hrl::HrlRow`].
 pub trait CsvRow {
@@ -507,24 +491,4 @@ pub fn metrics_csv<R: CsvRow>(rows: &[R]) -> String {
         s.push('\n');
     }
     s
-}
-
-/// The learning curves: mean return and success rate over env steps, raw and smoothed.
-pub fn learning_curves(title: &str, rows: &[MetricsRow]) -> Vec<Chart> {
-    let chart = |name: &str, f: fn(&MetricsRow) -> f64| {
-        let rows: Vec<&MetricsRow> = rows.iter().filter(|r| f(r).is_finite()).collect();
-        let y: Vec<f64> = rows.iter().map(|r| f(r)).collect();
-        let x: Vec<f64> = rows.iter().map(|r| r.step as f64).collect();
-        let smooth = savitzky_golay(&y, SMOOTH_WINDOW, SMOOTH_ORDER);
-        Chart {
-            title: format!("{title}: {name}"),
-            x_label: "env steps".into(),
-            y_label: name.into(),
-            series: vec![
-                Series { name: format!("{name} (raw)"), color: [170, 190, 235], points: x.iter().copied().zip(y).collect(), dashed: false },
-                Series { name: format!("{name} (Savitzky-Golay)"), color: [30, 90, 220], points: x.into_iter().zip(smooth).collect(), dashed: false },
-            ],
-        }
-    };
-    vec![chart("mean return", |r| r.mean_return), chart("success rate", |r| r.success_rate)]
 }

@@ -11,6 +11,7 @@ use super::data::{CollectSettings, GridSet, collect};
 use super::train::{EpochLog, Evaluation, VaeTrainConfig, VaeTrainer, evaluate, show};
 use super::{GridKind, TrainedVae};
 use crate::config::{Config, WorldKind};
+use crate::sim::sensor::GridSpec;
 
 /// `hrlnav collect-grids`: `samples` grids from random-walker rollouts in the world families
 /// `worlds` (split evenly) of the simulator `config` names, seeded `seed`, saved into `out`;
@@ -188,13 +189,22 @@ pub fn vae_eval(req: &VaeEvalRequest, device: &Device) -> Result<VaeEvalReport> 
     );
     let grids = set.batch(grid, &(0..set.len()).collect::<Vec<_>>());
     let eval = evaluate(&trained.vae, &trained.config, &grids, device);
+    let data = req.data.as_ref().map_or(format!("fresh: {} grids from rooms and mazes, seed {}", req.samples, req.seed), |d| d.display().to_string());
     if let Some(path) = &req.png {
-        crate::render::save_reconstructions(&trained, &set, grid, device, path)?;
+        // The grid's extent in metres is the config's (`--config`, else the embedded defaults).
+        let cfg = Config::load(req.config.as_deref())?;
+        let spec = GridSpec::from_config(match grid {
+            GridKind::Far => &cfg.grids.far,
+            GridKind::Near => &cfg.grids.near,
+        });
+        let from =
+            req.data.as_ref().map_or(format!("{} fresh grids from rooms and mazes, seed {}", req.samples, req.seed), |d| format!("grids of {}", d.display()));
+        crate::render::reconstructions::save_reconstructions(&trained, &set, grid, spec, &from, device, path)?;
     }
     Ok(VaeEvalReport {
         grid: grid.name(),
         weights: req.weights.as_ref().map_or("shipped".into(), |p| p.display().to_string()),
-        data: req.data.as_ref().map_or(format!("fresh: {} grids from rooms and mazes, seed {}", req.samples, req.seed), |d| d.display().to_string()),
+        data,
         latent: trained.config.latent,
         eval,
     })

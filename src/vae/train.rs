@@ -8,7 +8,7 @@
 //! | `checkpoint.bpk` | model, Adam state, RNG, epoch and history: what `--resume` continues from |
 //! | `vae.bpk` | the weights alone (what the agents load; see [`TrainedVae`]) |
 //! | `metrics.csv` | one row per epoch |
-//! | `loss.png` | training and validation loss per epoch |
+//! | `loss.png` | training and validation loss per epoch: reconstruction, then the KL term |
 //!
 //! Every file is written atomically after every epoch, so a killed run loses at most the
 //! epoch in progress.
@@ -166,6 +166,10 @@ pub struct EpochLog {
     /// Seconds this epoch took.
     pub wall_s: f64,
     pub grids_per_sec: f64,
+    /// `model.kl_weight` during the epoch (`train-vae --kl-weight` changes it on resuming);
+    /// unknown in runs logged before it was recorded.
+    #[serde(default)]
+    pub kl_weight: Option<f32>,
 }
 
 /// The non-tensor state of a checkpoint, JSON.
@@ -259,6 +263,7 @@ impl VaeTrainer {
             validation,
             wall_s,
             grids_per_sec: done as f64 / wall_s,
+            kl_weight: Some(m.kl_weight),
         });
         Ok(self.history.last().expect("just pushed"))
     }
@@ -288,7 +293,7 @@ impl VaeTrainer {
         .context("cannot encode the checkpoint")?;
         write_atomic(&dir.join("checkpoint.bpk"), &packed)?;
         write_atomic(&dir.join("metrics.csv"), self.metrics_csv().as_bytes())?;
-        self.loss_chart().save(&dir.join("loss.png"))
+        crate::render::chart::save_stack(&self.loss_charts(), &dir.join("loss.png"))
     }
 
     /// Continues the run in folder `dir` on `device`; errors name the checkpoint.
@@ -340,22 +345,34 @@ impl VaeTrainer {
         s
     }
 
-    fn loss_chart(&self) -> Chart {
+    /// `loss.png`'s panels: the reconstruction loss, then the KL term on an axis of its own, a
+    /// dashed mark at each epoch from which the KL weight changed.
+    fn loss_charts(&self) -> Vec<Chart> {
         let series = |name: &str, color: [u8; 3], f: fn(&EpochLog) -> f64| Series {
             name: name.into(),
             color,
             points: self.history.iter().map(|h| (h.epoch as f64, f(h))).collect(),
             dashed: false,
         };
-        Chart {
-            title: format!("{} VAE: loss per grid", self.cfg.grid.name()),
+        let chart = |what: &str, series: Vec<Series>| Chart {
+            title: format!("{} VAE: {what} per grid", self.cfg.grid.name()),
             x_label: "epoch".into(),
-            y_label: "loss per grid".into(),
-            series: vec![
-                series("train recon", [30, 90, 220], |h| h.train_recon),
-                series("validation recon", [220, 30, 30], |h| h.validation.recon_loss),
-                series("train KL", [20, 160, 60], |h| h.train_kl),
-            ],
+            y_label: format!("{what} per grid"),
+            series,
+            bands: Vec::new(),
+            x_range: None,
+        };
+        let (blue, red) = ([30, 90, 220], [220, 30, 30]);
+        let mut kl = vec![series("train", blue, |h| h.train_kl), series("validation", red, |h| h.validation.kl)];
+        let values = || kl[..2].iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|y| y.is_finite());
+        let (lo, hi) = (values().fold(f64::MAX, f64::min), values().fold(f64::MIN, f64::max));
+        for w in self.history.windows(2).filter(|w| w[1].kl_weight != w[0].kl_weight && w[0].kl_weight.is_some()) {
+            let (at, to) = (w[1].epoch as f64 - 0.5, w[1].kl_weight.unwrap_or(f32::NAN));
+            kl.push(Series { name: format!("KL weight {to}"), color: [110, 110, 110], points: vec![(at, lo), (at, hi)], dashed: true });
         }
+        vec![
+            chart("reconstruction loss", vec![series("train", blue, |h| h.train_recon), series("validation", red, |h| h.validation.recon_loss)]),
+            chart("KL term", kl),
+        ]
     }
 }

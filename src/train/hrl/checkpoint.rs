@@ -80,7 +80,7 @@ impl HrlTrainer {
                 policy: nets,
                 policy_format: POLICY_FORMAT,
                 metrics_csv: metrics_csv(&self.log),
-                curves: curves(&format!("hierarchy, {}", self.cfg.sim.world.kind.name()), &self.log),
+                curves: curves(&crate::train::curves::chart_title(&self.cfg), &self.log),
             },
         )
     }

@@ -52,7 +52,8 @@ use crate::sim::robot::RobotParams;
 use crate::vae::GridKind;
 use explorer::Explorer;
 use learner::{LayerWindow, Learner};
-pub use metrics::{HrlRow, LayerRow};
+pub(crate) use metrics::curves;
+pub use metrics::{HrlRow, LayerRow, read_rows};
 use p3_samples::P3Samples;
 
 /// Value of the checkpoint's `format` metadata entry.
