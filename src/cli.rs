@@ -271,7 +271,8 @@ enum Command {
     /// `policy.bpk`; prints its precision and recall on the validation episodes.
     TrainP3(TrainP3Request),
     /// Draws each run folder's `curves.png` again from its `metrics.csv`, `validation.csv` and
-    /// `config.toml`, as training draws it now (src/train/curves.rs).
+    /// `config.toml`, as training draws it now (src/train/curves.rs); a `train-vae` folder's
+    /// `loss.png` from its `metrics.csv`.
     Curves {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
@@ -432,8 +433,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::TrainP3(req) => println!("{}", serde_json::to_string(&crate::train::p3::train_p3(&req)?)?),
         Command::Curves { runs } => {
             for run in runs {
-                crate::train::redraw_curves(&run)?;
-                println!("{}: written", run.join("curves.png").display());
+                println!("{}: written", crate::train::redraw_curves(&run)?.display());
             }
         }
         Command::Fig4 { runs } => println!("{}\n{}: written", crate::fig4::write(&runs)?, runs.join("fig4.png").display()),

@@ -149,7 +149,30 @@ fn metrics_csv_reads_back_as_it_was_written_and_curves_redraw_from_it() {
         // each layer's reward and critic loss; curve.txt the validation after each session.
         let img = image::open(dir.join("curves.png")).unwrap().to_rgb8();
         let panels = if hierarchy { 6 } else { 4 };
-        assert!(img.height() >= panels * HEIGHT && img.height() % HEIGHT == 0 && img.width() == WIDTH, "{run}: {:?}", img.dimensions());
+        assert!(img.height() >= panels * HEIGHT && img.height().is_multiple_of(HEIGHT) && img.width() == WIDTH, "{run}: {:?}", img.dimensions());
         std::fs::remove_dir_all(&dir).unwrap();
     }
+}
+
+#[test]
+fn a_vae_folder_redraws_its_loss_with_a_mark_where_the_kl_weight_changed() {
+    use hrlnav::vae::GridKind;
+    use hrlnav::vae::train::{LossRow, loss_charts};
+    let row = |epoch: f64, kl_weight: Option<f32>| LossRow { epoch, train_recon: 9.0, val_recon: 8.0, train_kl: 2.0, val_kl: epoch, kl_weight };
+    let marks = |rows: &[LossRow]| loss_charts(GridKind::Far, rows)[1].series.iter().skip(2).map(|s| s.name.clone()).collect::<Vec<_>>();
+    assert_eq!(marks(&[row(1.0, Some(0.1)), row(2.0, Some(0.1)), row(3.0, Some(0.02))]), ["KL weight 0.02"]);
+    assert!(marks(&[row(1.0, None), row(2.0, Some(0.02))]).is_empty(), "no mark where the weight before is unknown");
+
+    // The shipped far VAE's folder: eleven epochs, the weight lowered at epochs 7 and 8.
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("results/vae/far");
+    let dir = std::env::temp_dir().join(format!("hrlnav-redraw-vae-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for f in ["config.toml", "metrics.csv"] {
+        std::fs::copy(root.join(f), dir.join(f)).unwrap();
+    }
+    let written = hrlnav::train::redraw_curves(&dir).unwrap();
+    assert_eq!(written, dir.join("loss.png"));
+    let img = image::open(&written).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (WIDTH, 2 * HEIGHT), "a reconstruction panel and a KL panel");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

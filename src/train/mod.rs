@@ -13,7 +13,7 @@ pub mod stop;
 pub mod validation;
 
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -85,7 +85,7 @@ pub fn run(start: Start, steps: Option<u64>, minutes: Option<f64>, device: Optio
 /// What `hrlnav train` did, for its last line.
 #[derive(Debug, Clone)]
 pub struct Trained {
-    pub dir: std::path::PathBuf,
+    pub dir: PathBuf,
     pub steps: u64,
     pub episodes: u64,
     pub updates: u64,
@@ -205,17 +205,48 @@ pub fn write_run_files(dir: &Path, f: RunFiles) -> Result<()> {
     curves::save(dir, f.cfg, f.curves)
 }
 
-/// Draws `dir/curves.png` again from the files the run holds (`config.toml`, `metrics.csv`,
-/// `validation.csv`), as its trainer would now: `hrlnav curves`.
-pub fn redraw_curves(dir: &Path) -> Result<()> {
-    let run = RunFolder::open(dir)?;
+/// Draws a run's pictures again from the files it holds, as its trainer would now (`hrlnav
+/// curves`), and returns the file written: an agent's `curves.png` from `config.toml`,
+/// `metrics.csv` and `validation.csv`, or a VAE's `loss.png` from `metrics.csv` (a folder of
+/// `train-vae`, told apart by its `train_recon` column) and the grid its `config.toml` names.
+pub fn redraw_curves(dir: &Path) -> Result<PathBuf> {
     let table = metrics_file::MetricsTable::read(&dir.join("metrics.csv"))?;
+    if table.column("train_recon")?.is_some() {
+        return redraw_vae_loss(dir, &table);
+    }
+    let run = RunFolder::open(dir)?;
     let title = curves::chart_title(&run.cfg);
     let charts = match run.cfg.run.agent {
         AgentKind::Flat => learning_curves(&title, &table.rows()?),
         AgentKind::Hrl => hrl::curves(&title, &hrl::read_rows(&table)?),
     };
-    curves::save(dir, &run.cfg, charts)
+    curves::save(dir, &run.cfg, charts)?;
+    Ok(dir.join("curves.png"))
+}
+
+fn redraw_vae_loss(dir: &Path, table: &metrics_file::MetricsTable) -> Result<PathBuf> {
+    #[derive(Deserialize)]
+    struct Grid {
+        grid: GridKind,
+    }
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let grid = toml::from_str::<Grid>(&text).with_context(|| format!("{}: no valid field `grid`", path.display()))?.grid;
+    let (epoch, train_recon, val_recon) = (table.require("epoch")?, table.require("train_recon")?, table.require("val_recon")?);
+    let (train_kl, val_kl, weight) = (table.require("train_kl")?, table.require("val_kl")?, table.or_nan("kl_weight")?);
+    let rows: Vec<_> = (0..table.len())
+        .map(|i| crate::vae::train::LossRow {
+            epoch: epoch[i],
+            train_recon: train_recon[i],
+            val_recon: val_recon[i],
+            train_kl: train_kl[i],
+            val_kl: val_kl[i],
+            kl_weight: weight[i].is_finite().then_some(weight[i] as f32),
+        })
+        .collect();
+    let out = dir.join("loss.png");
+    crate::render::chart::save_stack(&crate::vae::train::loss_charts(grid, &rows), &out)?;
+    Ok(out)
 }
 
 /// What the training loop needs of a trainer.

@@ -8,7 +8,7 @@
 //! | `checkpoint.bpk` | model, Adam state, RNG, epoch and history: what `--resume` continues from |
 //! | `vae.bpk` | the weights alone (what the agents load; see [`TrainedVae`]) |
 //! | `metrics.csv` | one row per epoch |
-//! | `loss.png` | training and validation loss per epoch: reconstruction, then the KL term |
+//! | `loss.png` | training and validation loss per epoch: reconstruction, then the KL term (`hrlnav curves DIR` redraws it from `metrics.csv`) |
 //!
 //! Every file is written atomically after every epoch, so a killed run loses at most the
 //! epoch in progress.
@@ -321,13 +321,13 @@ impl VaeTrainer {
     fn metrics_csv(&self) -> String {
         let mut s = String::from(
             "epoch,train_recon,train_kl,val_recon,val_kl,val_occupied_iou,val_occupied_iou_1cell,val_target_recall,val_target_precision,\
-             val_cell_accuracy,wall_s,grids_per_sec\n",
+             val_cell_accuracy,wall_s,grids_per_sec,kl_weight\n",
         );
         for h in &self.history {
             let v = &h.validation;
             let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:.4}"));
             s += &format!(
-                "{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{:.1},{:.1}\n",
+                "{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{},{:.1},{:.1},{}\n",
                 h.epoch,
                 h.train_recon,
                 h.train_kl,
@@ -339,40 +339,67 @@ impl VaeTrainer {
                 opt(v.target_precision),
                 opt(v.cell_accuracy),
                 h.wall_s,
-                h.grids_per_sec
+                h.grids_per_sec,
+                h.kl_weight.map_or(String::new(), |w| w.to_string())
             );
         }
         s
     }
 
-    /// `loss.png`'s panels: the reconstruction loss, then the KL term on an axis of its own, a
-    /// dashed mark at each epoch from which the KL weight changed.
+    /// `loss.png`'s panels from the history.
     fn loss_charts(&self) -> Vec<Chart> {
-        let series = |name: &str, color: [u8; 3], f: fn(&EpochLog) -> f64| Series {
-            name: name.into(),
-            color,
-            points: self.history.iter().map(|h| (h.epoch as f64, f(h))).collect(),
-            dashed: false,
-        };
-        let chart = |what: &str, series: Vec<Series>| Chart {
-            title: format!("{} VAE: {what} per grid", self.cfg.grid.name()),
-            x_label: "epoch".into(),
-            y_label: format!("{what} per grid"),
-            series,
-            bands: Vec::new(),
-            x_range: None,
-        };
-        let (blue, red) = ([30, 90, 220], [220, 30, 30]);
-        let mut kl = vec![series("train", blue, |h| h.train_kl), series("validation", red, |h| h.validation.kl)];
-        let values = || kl[..2].iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|y| y.is_finite());
-        let (lo, hi) = (values().fold(f64::MAX, f64::min), values().fold(f64::MIN, f64::max));
-        for w in self.history.windows(2).filter(|w| w[1].kl_weight != w[0].kl_weight && w[0].kl_weight.is_some()) {
-            let (at, to) = (w[1].epoch as f64 - 0.5, w[1].kl_weight.unwrap_or(f32::NAN));
-            kl.push(Series { name: format!("KL weight {to}"), color: [110, 110, 110], points: vec![(at, lo), (at, hi)], dashed: true });
-        }
-        vec![
-            chart("reconstruction loss", vec![series("train", blue, |h| h.train_recon), series("validation", red, |h| h.validation.recon_loss)]),
-            chart("KL term", kl),
-        ]
+        let rows: Vec<LossRow> = self
+            .history
+            .iter()
+            .map(|h| LossRow {
+                epoch: h.epoch as f64,
+                train_recon: h.train_recon,
+                val_recon: h.validation.recon_loss,
+                train_kl: h.train_kl,
+                val_kl: h.validation.kl,
+                kl_weight: h.kl_weight,
+            })
+            .collect();
+        loss_charts(self.cfg.grid, &rows)
     }
+}
+
+/// What `loss.png` draws of one epoch: its `metrics.csv` row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LossRow {
+    pub epoch: f64,
+    pub train_recon: f64,
+    pub val_recon: f64,
+    pub train_kl: f64,
+    pub val_kl: f64,
+    /// `None` in runs logged before the weight was recorded.
+    pub kl_weight: Option<f32>,
+}
+
+/// `loss.png`'s panels: the reconstruction loss, then the KL term on an axis of its own, a
+/// dashed mark at each epoch from which the KL weight changed.
+pub fn loss_charts(grid: GridKind, rows: &[LossRow]) -> Vec<Chart> {
+    let series = |name: &str, color: [u8; 3], f: fn(&LossRow) -> f64| Series {
+        name: name.into(),
+        color,
+        points: rows.iter().map(|r| (r.epoch, f(r))).collect(),
+        dashed: false,
+    };
+    let chart = |what: &str, series: Vec<Series>| Chart {
+        title: format!("{} VAE: {what} per grid", grid.name()),
+        x_label: "epoch".into(),
+        y_label: format!("{what} per grid"),
+        series,
+        bands: Vec::new(),
+        x_range: None,
+    };
+    let (blue, red) = ([30, 90, 220], [220, 30, 30]);
+    let mut kl = vec![series("train", blue, |r| r.train_kl), series("validation", red, |r| r.val_kl)];
+    let values = || kl[..2].iter().flat_map(|s| s.points.iter().map(|p| p.1)).filter(|y| y.is_finite());
+    let (lo, hi) = (values().fold(f64::MAX, f64::min), values().fold(f64::MIN, f64::max));
+    for w in rows.windows(2).filter(|w| w[1].kl_weight != w[0].kl_weight && w[0].kl_weight.is_some()) {
+        let (at, to) = (w[1].epoch - 0.5, w[1].kl_weight.unwrap_or(f32::NAN));
+        kl.push(Series { name: format!("KL weight {to}"), color: [110, 110, 110], points: vec![(at, lo), (at, hi)], dashed: true });
+    }
+    vec![chart("reconstruction loss", vec![series("train", blue, |r| r.train_recon), series("validation", red, |r| r.val_recon)]), chart("KL term", kl)]
 }
