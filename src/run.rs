@@ -217,7 +217,8 @@ impl FlatSettings {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurriculumSchedule {
-    /// First bound, m; leave out for no curriculum.
+    /// First bound, m; leave out, or `inf` in a file over the defaults (which set one), for
+    /// no curriculum: every episode then draws its start and target as evaluation does.
     pub start_max_geodesic: Option<f32>,
     pub increment: f32,
     pub success_threshold: f64,

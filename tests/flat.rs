@@ -69,6 +69,9 @@ fn the_curriculum_moves_out_on_success_and_is_released() {
     assert!(c.record(true, s));
     assert_eq!(c.max_geodesic, None, "past release_at the bound is dropped");
     assert!(!c.record(true, s));
+
+    let off = RunConfig::from_toml_str("[schedule]\nstart_max_geodesic = inf\n", "s").unwrap();
+    assert_eq!(Curriculum::new(&off.run.schedule).bound().max_geodesic, None, "an infinite first bound is no curriculum");
 }
 
 #[test]

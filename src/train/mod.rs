@@ -342,7 +342,9 @@ pub struct Curriculum {
 
 impl Curriculum {
     pub fn new(schedule: &CurriculumSchedule) -> Self {
-        Self { max_geodesic: schedule.start_max_geodesic, recent: VecDeque::new() }
+        // An infinite bound is none: a finite one, however far, draws through the bounded
+        // sampler, whose least start-target distance is shorter than evaluation's.
+        Self { max_geodesic: schedule.start_max_geodesic.filter(|b| b.is_finite()), recent: VecDeque::new() }
     }
 
     /// The bound for newly drawn episodes.
