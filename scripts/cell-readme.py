@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """The README.md of a run folder that scripts/cell-runs.sh made: how it trained (the spec, its
 config, budget, threads and steps from stops.json), its validation curve (curve.txt), its p3
-(train-p3.json), where the table evaluates it, and for the paper's design its free choices
-(scripts/free-choices.py). Every figure is read from the folder's own files.
+(train-p3.json), where the table evaluates it, and for the paper's design its failed validation
+trials by kind (failures/failures.json) and its free choices (scripts/free-choices.py). Every figure is read from the folder's own files.
 
     python3 scripts/cell-readme.py OUT CONFIG SPEC "P3 OPTIONS"
 """
@@ -20,6 +20,18 @@ LABELS = {
     "hrl-paper": "hierarchical, paper's design",
     "flat": "flat, beyond the paper",
     "hrl": "hierarchical, beyond the paper",
+}
+
+# src/eval/failures.rs's FailureKind, as the docs word each kind.
+FAILURES = {
+    "collision_goal_in_wall": "collision under L3's goal in a wall",
+    "collision_subgoal_at_wall": "collision under L2's subgoal at a wall",
+    "collision_clear_subgoal": "collision on the way to a clear subgoal",
+    "collision_no_goals": "collision",
+    "timeout_stuck": "time-out, stuck",
+    "timeout_looping": "time-out, looping",
+    "timeout_never_saw_target": "time-out, never saw the target",
+    "timeout_saw_target": "time-out, saw the target",
 }
 
 
@@ -64,6 +76,19 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
             f"([`train-p3.json`](train-p3.json)): `hrlnav train-p3 --run RUN {p3_options}`. On its "
             f"{p3['validation_episodes']} validation episodes: threshold {p3['settings']['threshold']}, precision "
             f"{p3['precision']:.3f}, recall {p3['recall']:.3f}, success with p3 stopping {p3['validation_stop_success']:.3f}.",
+        ]
+    failures = out / "failures" / "failures.json"
+    if failures.exists():
+        f = json.loads(failures.read_text())
+        kinds = "; ".join(f"{FAILURES.get(k, k)}: {n}" for k, n in sorted(f["counts"].items(), key=lambda kv: -kv[1]))
+        lines += [
+            "",
+            "## Failures by kind",
+            "",
+            f"`hrlnav eval --agent hrl --run RUN --trials 200 --seed 2000000 --failures failures` (validation trials, "
+            f"[`failures/`](failures/failures.json), a picture of one trial of each kind): {f['failed']} of {f['trials']} "
+            f"failed: {kinds}. What the seeds' counts show, and why the cell is short: "
+            f"[`docs/experiments.md`]({up}/docs/experiments.md), \"Table 1 like for like\".",
         ]
     if column.endswith("paper"):
         table = subprocess.run([sys.executable, "scripts/free-choices.py", str(out)], check=True, capture_output=True, text=True).stdout

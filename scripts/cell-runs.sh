@@ -12,7 +12,8 @@
 # (seeds 2000000 + i; scripts/recipe-curve.sh), so their sum is the cell's budget. SEED k > 0
 # trains `train --seed k` into results/COLUMN/WORLD-seed<k>, a further seed of the cell.
 # A hierarchy's p3 is then retrained on its frozen policy (`hrlnav train-p3`, on the paper's
-# inputs for hrl-paper, on the target's nearest return beyond the paper). The run trains in
+# inputs for hrl-paper, on the target's nearest return beyond the paper), and the paper design's
+# failed validation trials are sorted by kind (`hrlnav eval --failures`, into failures/). The run trains in
 # runs/cells/, which holds its checkpoint, so an interrupted spec resumes where it stopped;
 # results/COLUMN/WORLD[-seed<k>]/ gets everything but the checkpoint, and a README.md that says
 # how it was made; a spec given again trains only the sessions its curve.txt lacks. `hrlnav report` evaluates it on the table's trials.
@@ -56,11 +57,16 @@ for spec in "$@"; do
     "$bin" train-p3 --run "$run" "${p3[@]}" > "$run/train-p3.json.part" 2>> "$run.train.log"
     mv "$run/train-p3.json.part" "$run/train-p3.json"
   fi
+  # The paper design's failed trials by kind, on the validation trials (the table's stay unseen).
+  if [ "$column" = hrl-paper ] && [ ! -f "$run/failures/failures.json" ]; then
+    rm -rf "$run/failures"
+    "$bin" eval --agent hrl --run "$run" --trials 200 --seed 2000000 --failures "$run/failures" > /dev/null 2>> "$run.train.log"
+  fi
   out=results/$column/$world$suffix
   rm -rf "$out"
   mkdir -p "$out"
   for f in "$run"/*; do
-    case "$(basename "$f")" in checkpoint.bpk | *.part) ;; *) cp "$f" "$out/" ;; esac
+    case "$(basename "$f")" in checkpoint.bpk | *.part) ;; *) cp -r "$f" "$out/" ;; esac
   done
   python3 scripts/cell-readme.py "$out" "$config" "$spec" "${p3[*]}" > "$out/README.md.part"
   mv "$out/README.md.part" "$out/README.md"
