@@ -75,7 +75,7 @@ fn every_committed_run_config_loads_and_its_features_fit_its_policy() {
             }
         }
         // Fig. 4's runs keep their curves, not their weights (.gitignore): only their config is checked.
-        if dir.starts_with(root().join("results/fig4")) {
+        if ["results/fig4", "results/fig4-fixed"].iter().any(|f| dir.starts_with(root().join(f))) {
             continue;
         }
         let policy = Reader::from_bytes(Bytes::from_bytes_vec(std::fs::read(dir.join("policy.bpk")).unwrap())).unwrap();

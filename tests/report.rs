@@ -297,8 +297,8 @@ fn the_report_evaluates_every_seed_k_sibling_on_the_same_trials() {
     for name in ["rooms", "rooms-seed1"] {
         let dir = results.join("hrl-paper").join(name);
         std::fs::create_dir_all(&dir).unwrap();
-        for entry in std::fs::read_dir("results/hrl-paper/rooms").unwrap() {
-            let path = entry.unwrap().path();
+        // The files a run deploys from, not its failures/ pictures.
+        for path in std::fs::read_dir("results/hrl-paper/rooms").unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_file()) {
             std::fs::copy(&path, dir.join(path.file_name().unwrap())).unwrap();
         }
     }
