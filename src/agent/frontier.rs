@@ -139,7 +139,13 @@ impl FrontierMapper {
     }
 
     fn index(&self, q: Vec2) -> Option<usize> {
-        let l = ((q + self.params.half_extent) / self.params.cell).floor();
+        // The cell is the floor of `l`; at and above zero a cast truncates to the same integer
+        // (NaN to 0, as `floor` then a cast does), and below zero lies off the map. `floor`
+        // itself is a libm call on the default x86-64 target, 6 % of a mazes training run.
+        let l = (q + self.params.half_extent) / self.params.cell;
+        if l.x < 0.0 || l.y < 0.0 {
+            return None;
+        }
         self.cell(l.x as i64, l.y as i64)
     }
 
