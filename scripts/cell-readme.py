@@ -2,7 +2,8 @@
 """The README.md of a run folder that scripts/cell-runs.sh made: how it trained (the spec, its
 config, budget, threads and steps from stops.json), its validation curve (curve.txt), its p3
 (train-p3.json), where the table evaluates it, and for the paper's design its failed validation
-trials by kind (failures/failures.json) and its free choices (scripts/free-choices.py). Every figure is read from the folder's own files.
+trials by kind (failures/failures.json) and its free choices (scripts/free-choices.py). Every
+figure is read from the folder's own files.
 
     python3 scripts/cell-readme.py OUT CONFIG SPEC "P3 OPTIONS"
 """

@@ -13,10 +13,11 @@
 # trains `train --seed k` into results/COLUMN/WORLD-seed<k>, a further seed of the cell.
 # A hierarchy's p3 is then retrained on its frozen policy (`hrlnav train-p3`, on the paper's
 # inputs for hrl-paper, on the target's nearest return beyond the paper), and the paper design's
-# failed validation trials are sorted by kind (`hrlnav eval --failures`, into failures/). The run trains in
-# runs/cells/, which holds its checkpoint, so an interrupted spec resumes where it stopped;
-# results/COLUMN/WORLD[-seed<k>]/ gets everything but the checkpoint, and a README.md that says
-# how it was made; a spec given again trains only the sessions its curve.txt lacks. `hrlnav report` evaluates it on the table's trials.
+# failed validation trials are sorted by kind (`hrlnav eval --failures`, into failures/).
+# The run trains in runs/cells/, which holds its checkpoint, so an interrupted spec resumes where
+# it stopped; results/COLUMN/WORLD[-seed<k>]/ gets everything but the checkpoint, and a README.md
+# that says how it was made; a spec given again trains only the sessions its curve.txt lacks.
+# `hrlnav report` evaluates it on the table's trials.
 # THREADS passes `train --threads` (every cell of the table: 1, two runs at a time on 2 cores).
 # Usage: [THREADS=1] [HRLNAV_BIN=path] scripts/cell-runs.sh "hrl-paper:rooms:5 5 5:1" …
 set -euo pipefail
