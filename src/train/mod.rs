@@ -225,27 +225,12 @@ pub fn redraw_curves(dir: &Path) -> Result<PathBuf> {
 }
 
 fn redraw_vae_loss(dir: &Path, table: &metrics_file::MetricsTable) -> Result<PathBuf> {
-    #[derive(Deserialize)]
-    struct Grid {
-        grid: GridKind,
-    }
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    let grid = toml::from_str::<Grid>(&text).with_context(|| format!("{}: no valid field `grid`", path.display()))?.grid;
-    let (epoch, train_recon, val_recon) = (table.require("epoch")?, table.require("train_recon")?, table.require("val_recon")?);
-    let (train_kl, val_kl, weight) = (table.require("train_kl")?, table.require("val_kl")?, table.or_nan("kl_weight")?);
-    let rows: Vec<_> = (0..table.len())
-        .map(|i| crate::vae::train::LossRow {
-            epoch: epoch[i],
-            train_recon: train_recon[i],
-            val_recon: val_recon[i],
-            train_kl: train_kl[i],
-            val_kl: val_kl[i],
-            kl_weight: weight[i].is_finite().then_some(weight[i] as f32),
-        })
-        .collect();
+    let cfg: crate::vae::train::VaeTrainConfig = toml::from_str(&text).with_context(|| format!("{}: not a train-vae config", path.display()))?;
+    let rows = crate::vae::train::loss_rows(|name| table.column(name)).with_context(|| format!("{}", dir.join("metrics.csv").display()))?;
     let out = dir.join("loss.png");
-    crate::render::chart::save_stack(&crate::vae::train::loss_charts(grid, &rows), &out)?;
+    crate::render::chart::save_stack(&crate::vae::train::loss_charts(cfg.grid, &rows), &out)?;
     Ok(out)
 }
 

@@ -364,6 +364,26 @@ impl VaeTrainer {
     }
 }
 
+/// `loss.png`'s rows read back from a `metrics.csv` that [`VaeTrainer`] wrote, through
+/// `column` (a column by name as numbers, NaN for an empty cell; `None` where the file has no
+/// such column): the format is this file's, the CSV reading the caller's.
+pub fn loss_rows(column: impl Fn(&str) -> Result<Option<Vec<f64>>>) -> Result<Vec<LossRow>> {
+    let require = |name: &str| column(name)?.with_context(|| format!("no column `{name}`"));
+    let (epoch, train_recon, val_recon, train_kl, val_kl) =
+        (require("epoch")?, require("train_recon")?, require("val_recon")?, require("train_kl")?, require("val_kl")?);
+    let weight = column("kl_weight")?;
+    Ok((0..epoch.len())
+        .map(|i| LossRow {
+            epoch: epoch[i],
+            train_recon: train_recon[i],
+            val_recon: val_recon[i],
+            train_kl: train_kl[i],
+            val_kl: val_kl[i],
+            kl_weight: weight.as_ref().map(|w| w[i]).filter(|w| w.is_finite()).map(|w| w as f32),
+        })
+        .collect())
+}
+
 /// What `loss.png` draws of one epoch: its `metrics.csv` row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LossRow {
