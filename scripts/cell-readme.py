@@ -11,6 +11,7 @@ figure is read from the folder's own files.
 from __future__ import annotations
 
 import json
+import os
 import pathlib
 import subprocess
 import sys
@@ -44,21 +45,28 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
     budget = sum(float(m) for m in sessions.split())
     threads = sorted({s.get("threads") for s in stops if s.get("threads") is not None})
     last = stops[-1]
-    up = "../../.."
+    up = "/".join([".."] * len(out.parts))
+    # cell-runs.sh's CONFIG and TAG: a candidate recipe for the cell, trained as its seeds are.
+    tag = os.environ.get("TAG", "")
+    cell = f"[{LABELS[column]} in {world}]({up}/results/table.md#{column}-{world})"
     lines = [
-        f"# {LABELS[column]}, {world}, training seed {seed}",
+        f"# {LABELS[column]}, {world}, training seed {seed}" + (f", candidate `{tag}`" if tag else ""),
         "",
-        f"A training seed of the cell [{LABELS[column]} in {world}]({up}/results/table.md#{column}-{world}) of Table 1; "
-        f"`hrlnav report` evaluates it on the table's 1000 trials and writes `eval.json` here.",
+        (f"A training seed of a candidate recipe for the cell {cell} of Table 1, trained as the cell's seeds are and "
+         "judged against them on validation seeds; `docs/experiments.md` says which recipe the cell holds and why."
+         if tag else
+         f"A training seed of the cell {cell} of Table 1; "
+         f"`hrlnav report` evaluates it on the table's 1000 trials and writes `eval.json` here."),
         "",
         f"Evaluated: `hrlnav eval --env {world} --agent {cfg['agent']} --run {out} --trials 1000 --json"
         + ("" if column.endswith("paper") else " --shield-margin 0.03")
-        + "` (what `hrlnav report --shield-margin 0.03` runs for this seed; `--stop p3` besides for a hierarchy).",
+        + "` (" + ("the table's trials, evaluated once the recipe was chosen on validation seeds" if tag else
+                 "what `hrlnav report --shield-margin 0.03` runs for this seed") + "; `--stop p3` besides for a hierarchy).",
         "",
         f"Config: [`{config}`]({up}/{config}) as resolved in [`config.toml`](config.toml), with `train.seed` = {cfg['train']['seed']}; "
         "the config's comments say why it sets what it sets.",
         "",
-        f"Trained: `THREADS={','.join(map(str, threads)) or '?'} scripts/cell-runs.sh \"{spec}\"` "
+        f"Trained: `THREADS={','.join(map(str, threads)) or '?'} " + (f"CONFIG={config} TAG={tag} " if tag else "") + f"scripts/cell-runs.sh \"{spec}\"` "
         f"(`hrlnav train --minutes` sessions of {sessions} minutes, the world's budget of {budget:g} minutes; "
         f"{len(stops)} sessions in [`stops.json`](stops.json)): {last['step']:,} env steps in {last['wall_s']:,.0f} s "
         f"with {', '.join(map(str, threads)) or 'unrecorded'} thread(s), beside one other run on 2 cores.",

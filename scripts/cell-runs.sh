@@ -19,7 +19,10 @@
 # that says how it was made; a spec given again trains only the sessions its curve.txt lacks.
 # `hrlnav report` evaluates it on the table's trials.
 # THREADS passes `train --threads` (every cell of the table: 1, two runs at a time on 2 cores).
-# Usage: [THREADS=1] [HRLNAV_BIN=path] scripts/cell-runs.sh "hrl-paper:rooms:5 5 5:1" …
+# A candidate recipe for a column, searched on validation seeds, trains the same way beside the
+# cell: CONFIG replaces the column's config and TAG names it, into runs/cells/COLUMN-TAG-WORLD…
+# and results/ablations/COLUMN-TAG/WORLD[-seed<k>], so the table's folders stay as they are.
+# Usage: [THREADS=1] [HRLNAV_BIN=path] [CONFIG=path TAG=name] scripts/cell-runs.sh "hrl-paper:rooms:5 5 5:1" …
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${HRLNAV_BIN:-./target/release/hrlnav}
@@ -33,10 +36,15 @@ for spec in "$@"; do
     hrl) config=configs/$world-hrl-fast.toml shield=0.03 ;;
     *) echo "cell-runs.sh: no column '$column' (flat-paper, hrl-paper, flat, hrl)" >&2; exit 2 ;;
   esac
+  name=$column out_dir=results/$column
+  if [ -n "${CONFIG:-}" ]; then
+    [ -n "${TAG:-}" ] || { echo "cell-runs.sh: CONFIG=$CONFIG needs a TAG to name its folders" >&2; exit 2; }
+    config=$CONFIG name=$column-$TAG out_dir=results/ablations/$column-$TAG
+  fi
   [ -f "$config" ] || { echo "cell-runs.sh: $spec: no $config" >&2; exit 2; }
   suffix=
   [ "${seed:-0}" != 0 ] && suffix=-seed$seed
-  run=runs/cells/$column-$world$suffix
+  run=runs/cells/$name-$world$suffix
   # The sessions that curve.txt does not record yet: a spec run again goes on where it stopped.
   done_sessions=0
   [ -f "$run/curve.txt" ] && done_sessions=$(wc -l < "$run/curve.txt")
@@ -63,7 +71,7 @@ for spec in "$@"; do
     rm -rf "$run/failures"
     "$bin" eval --agent hrl --run "$run" --trials 200 --seed 2000000 --failures "$run/failures" > /dev/null 2>> "$run.train.log"
   fi
-  out=results/$column/$world$suffix
+  out=$out_dir/$world$suffix
   rm -rf "$out"
   mkdir -p "$out"
   for f in "$run"/*; do
