@@ -37,6 +37,7 @@ for spec in "$@"; do
     *) echo "cell-runs.sh: no column '$column' (flat-paper, hrl-paper, flat, hrl)" >&2; exit 2 ;;
   esac
   name=$column out_dir=results/$column
+  [ -z "${TAG:-}" ] || [ -n "${CONFIG:-}" ] || { echo "cell-runs.sh: TAG=$TAG names a CONFIG; give it one" >&2; exit 2; }
   if [ -n "${CONFIG:-}" ]; then
     [ -n "${TAG:-}" ] || { echo "cell-runs.sh: CONFIG=$CONFIG needs a TAG to name its folders" >&2; exit 2; }
     config=$CONFIG name=$column-$TAG out_dir=results/ablations/$column-$TAG

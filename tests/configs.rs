@@ -123,6 +123,8 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("mazes-hrl-fast.toml", mazes),
         ("rooms-hrl-paper.toml", paper),
         ("mazes-hrl-paper.toml", paper),
+        ("mazes-hrl-paper-rooms-pick.toml", paper),
+        ("rooms-hrl-paper-rooms-pick.toml", paper),
     ];
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
@@ -157,6 +159,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("rooms-flat-paper.toml", 4),
         ("mazes-flat-paper.toml", 4),
         ("rooms-flat-sb3-recipe.toml", 4),
+        ("rooms-flat-paper-searched.toml", 4),
     ];
     for (file, dim) in flat {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
@@ -165,9 +168,11 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         layout.validate_sensor(beams(&cfg)).unwrap();
         assert_eq!(layout.dim(), dim, "{file}");
     }
-    // The paper's design adds nothing, a collision ends its training episodes, and it trains
-    // on the embedded defaults' (calibrated) worlds.
-    for file in ["rooms-hrl-paper.toml", "mazes-hrl-paper.toml", "rooms-flat-paper.toml", "mazes-flat-paper.toml"] {
+    // The paper's design, and every candidate recipe for its cells, adds nothing, a collision
+    // ends its training episodes, and it trains on the embedded defaults' (calibrated) worlds.
+    let paper_design = ["rooms-hrl-paper.toml", "mazes-hrl-paper.toml", "rooms-flat-paper.toml", "mazes-flat-paper.toml"];
+    let candidates = ["mazes-hrl-paper-rooms-pick.toml", "rooms-hrl-paper-rooms-pick.toml", "rooms-flat-paper-searched.toml"];
+    for file in paper_design.into_iter().chain(candidates) {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(hrlnav::report::beyond_paper(&cfg.run, None), "", "{file}");
         assert!(cfg.run.train.collisions_end_episodes, "{file}");
