@@ -3,15 +3,15 @@
 config, budget, threads and steps from stops.json), its validation curve (curve.txt), its p3
 (train-p3.json), where the table evaluates it, and for the paper's design its failed validation
 trials by kind (failures/failures.json) and its free choices (scripts/free-choices.py). Every
-figure is read from the folder's own files.
+figure is read from the folder's own files. TAG, where given, is cell-runs.sh's: the folder holds
+a candidate recipe for the cell, trained as its seeds are.
 
-    python3 scripts/cell-readme.py OUT CONFIG SPEC "P3 OPTIONS"
+    python3 scripts/cell-readme.py OUT CONFIG SPEC "P3 OPTIONS" [TAG]
 """
 
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 import subprocess
 import sys
@@ -37,7 +37,7 @@ FAILURES = {
 }
 
 
-def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
+def main(out: pathlib.Path, config: str, spec: str, p3_options: str, tag: str = "") -> str:
     column, world, sessions, *rest = spec.split(":")
     seed = int(rest[0]) if rest and rest[0] else 0
     cfg = tomllib.loads((out / "config.toml").read_text())
@@ -46,8 +46,6 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
     threads = sorted({s.get("threads") for s in stops if s.get("threads") is not None})
     last = stops[-1]
     up = "/".join([".."] * len(out.parts))
-    # cell-runs.sh's CONFIG and TAG: a candidate recipe for the cell, trained as its seeds are.
-    tag = os.environ.get("TAG", "")
     cell = f"[{LABELS[column]} in {world}]({up}/results/table.md#{column}-{world})"
     lines = [
         f"# {LABELS[column]}, {world}, training seed {seed}" + (f", candidate `{tag}`" if tag else ""),
@@ -108,4 +106,4 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str) -> str:
 
 
 if __name__ == "__main__":
-    sys.stdout.write(main(pathlib.Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]))
+    sys.stdout.write(main(pathlib.Path(sys.argv[1]), *sys.argv[2:6]))

@@ -37,9 +37,8 @@ for spec in "$@"; do
     *) echo "cell-runs.sh: no column '$column' (flat-paper, hrl-paper, flat, hrl)" >&2; exit 2 ;;
   esac
   name=$column out_dir=results/$column
-  [ -z "${TAG:-}" ] || [ -n "${CONFIG:-}" ] || { echo "cell-runs.sh: TAG=$TAG names a CONFIG; give it one" >&2; exit 2; }
-  if [ -n "${CONFIG:-}" ]; then
-    [ -n "${TAG:-}" ] || { echo "cell-runs.sh: CONFIG=$CONFIG needs a TAG to name its folders" >&2; exit 2; }
+  if [ -n "${CONFIG:-}" ] || [ -n "${TAG:-}" ]; then
+    [ -n "${CONFIG:-}" ] && [ -n "${TAG:-}" ] || { echo "cell-runs.sh: CONFIG and TAG go together (a candidate's recipe and its folders' name)" >&2; exit 2; }
     config=$CONFIG name=$column-$TAG out_dir=results/ablations/$column-$TAG
   fi
   [ -f "$config" ] || { echo "cell-runs.sh: $spec: no $config" >&2; exit 2; }
@@ -78,6 +77,6 @@ for spec in "$@"; do
   for f in "$run"/*; do
     case "$(basename "$f")" in checkpoint.bpk | *.part) ;; *) cp -r "$f" "$out/" ;; esac
   done
-  python3 scripts/cell-readme.py "$out" "$config" "$spec" "${p3[*]}" > "$out/README.md.part"
+  python3 scripts/cell-readme.py "$out" "$config" "$spec" "${p3[*]}" "${TAG:-}" > "$out/README.md.part"
   mv "$out/README.md.part" "$out/README.md"
 done

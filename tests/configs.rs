@@ -168,11 +168,10 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         layout.validate_sensor(beams(&cfg)).unwrap();
         assert_eq!(layout.dim(), dim, "{file}");
     }
-    // The paper's design, and every candidate recipe for its cells, adds nothing, a collision
-    // ends its training episodes, and it trains on the embedded defaults' (calibrated) worlds.
-    let paper_design = ["rooms-hrl-paper.toml", "mazes-hrl-paper.toml", "rooms-flat-paper.toml", "mazes-flat-paper.toml"];
-    let candidates = ["mazes-hrl-paper-rooms-pick.toml", "rooms-hrl-paper-rooms-pick.toml", "rooms-flat-paper-searched.toml"];
-    for file in paper_design.into_iter().chain(candidates) {
+    // The paper's design (every config named `*-paper*`: a cell's recipe or a candidate for it)
+    // adds nothing, a collision ends its training episodes, and it trains on the embedded
+    // defaults' (calibrated) worlds.
+    for file in hrl.iter().map(|h| h.0).chain(flat.iter().map(|f| f.0)).filter(|f| f.contains("-paper")) {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
         assert_eq!(hrlnav::report::beyond_paper(&cfg.run, None), "", "{file}");
         assert!(cfg.run.train.collisions_end_episodes, "{file}");
