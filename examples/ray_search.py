@@ -11,7 +11,8 @@ checkpoint for the next rung), or of ``--rung-steps`` env steps (``--steps``: eq
 for every trial whatever the machine's load) and after each rung evaluates ``--val-trials`` validation trials
 (``hrlnav eval --seed 2000000``: seeds 2000000 + i, never the table's 1000000…1000999) and
 reports their success to Tune; ASHA stops the trials in the bottom half of each rung
-(``--reduction``). The space is a JSON object of dotted config fields, each a list (a choice
+(``--reduction``) from rung ``--grace`` on: a value that starts slowly, as a tighter collision
+penalty may, gets that many rungs before it is compared. The space is a JSON object of dotted config fields, each a list (a choice
 among its values) or ``{"loguniform": [lo, hi]}`` / ``{"uniform": [lo, hi]}``. The search
 writes every trial's rungs to ``OUT/trials.csv``, a table of them ranked by their last
 validation success to ``OUT/results.md`` (``--summarize`` rewrites them from the trial folders,
@@ -146,6 +147,7 @@ def main() -> None:
     p.add_argument("--rung-steps", type=int, help="a rung as env steps instead of minutes")
     p.add_argument("--rungs", type=int, default=3, help="the most rungs a trial trains")
     p.add_argument("--reduction", type=float, default=2, help="ASHA keeps 1 / reduction of each rung")
+    p.add_argument("--grace", type=int, default=1, help="the rungs every trial trains before ASHA may stop it")
     p.add_argument("--val-trials", type=int, default=200)
     p.add_argument("--seed", type=int, default=0, help="the search's sampler seed")
     p.add_argument("--out", default="runs/search")
@@ -168,7 +170,7 @@ def main() -> None:
     with open(args.base, "rb") as f:
         base = tomllib.load(f)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "space.json").write_text(json.dumps({"base": args.base, "space": space, "samples": args.samples, "rung_minutes": args.rung_minutes, "rung_steps": args.rung_steps, "rungs": args.rungs, "reduction": args.reduction, "val_trials": args.val_trials, "validation_seed": VALIDATION_SEED}, indent=1) + "\n")
+    (out / "space.json").write_text(json.dumps({"base": args.base, "space": space, "samples": args.samples, "rung_minutes": args.rung_minutes, "rung_steps": args.rung_steps, "rungs": args.rungs, "reduction": args.reduction, "grace": args.grace, "val_trials": args.val_trials, "validation_seed": VALIDATION_SEED}, indent=1) + "\n")
     ray.init(num_cpus=args.num_cpus, include_dashboard=False)
     param_space = {
         "values": sample_space(space),
@@ -180,7 +182,7 @@ def main() -> None:
         "out": str(out),
         "hrlnav": str(pathlib.Path(args.hrlnav).resolve()),
     }
-    asha = ASHAScheduler(time_attr="rung", max_t=args.rungs, grace_period=1, reduction_factor=args.reduction)
+    asha = ASHAScheduler(time_attr="rung", max_t=args.rungs, grace_period=args.grace, reduction_factor=args.reduction)
     tuner = tune.Tuner(
         tune.with_resources(trial, {"cpu": 1}),
         param_space=param_space,
