@@ -25,10 +25,10 @@ SHARED = [
     ("train.collisions_end_episodes", "a collision ends the episode", "\"An episode ends, when … a collision occurs\"", "no collisions"),
 ]
 HRL = [
-    ("hrl.subgoals_per_goal, hrl.steps_per_subgoal", "horizons: subgoals per goal, control steps per subgoal", "silent; 0.3 m at 0.5 m/s is 3 steps and 1 m about 4 subgoals, so budgets with room to turn", "H = 10 actions per layer (UR5, ant 3-level)"),
+    ("hrl.subgoals_per_goal, hrl.steps_per_subgoal", "horizons: subgoals per goal, control steps per subgoal", "silent; 0.3 m at 0.5 m/s is 3 steps and 1 m about 4 subgoals (the run's config says why its values)", "H = 10 actions per layer (UR5, ant 3-level)"),
     ("episode.max_steps_rooms, episode.max_steps_mazes, hrl.max_goals", "episode limit: control steps; L3's goals in training", "\"the maximal number of steps for the top layer\", no value; evaluation counts control steps alone, the same limit as every column", "600 (UR5), 700 (ant four rooms) atomic steps"),
     ("hrl.goal_range, hrl.subgoal_range", "goal and subgoal ranges, m", "fixed by the paper: 1 m and 0.3 m", "task bounds (ant: xy within 8 m)"),
-    ("hrl.goal_threshold, hrl.subgoal_threshold", "d2, d1: reached within, m", "silent; 0.1 m is one full-speed step", "ant: 0.4 m end goal, xy and velocity thresholds per subgoal"),
+    ("hrl.goal_threshold, hrl.subgoal_threshold", "d2, d1: reached within, m", "silent; a full-speed step is 0.1 m (the run's config says why its values)", "ant: 0.4 m end goal, xy and velocity thresholds per subgoal"),
     ("hrl.prog_bonus, hrl.act_reward", "r_prog's bonus on reaching, r_act per m of goal", "\"a greater reward when it is reached\", \"a small reward … correlating with the magnitude of the action\": no values", "none (−1 per step)"),
     ("hrl.l1_speed_weight", "L1 paid to follow L2's target velocity", "L2's velocity is there \"to learn to slow down in narrow passages\"; how L1 follows it is not said", "subgoal velocities count toward reaching (ant: 0.8 threshold)"),
     ("hrl.test_probability, hrl.test_penalty", "subgoal testing: rate, penalty (terminal)", "silent (HAC's mechanism)", "0.3; −H = −10, terminal"),
