@@ -128,6 +128,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("mazes-hrl-paper-horizons.toml", paper),
         ("rooms-hrl-paper-mazes-pick.toml", paper),
         ("mazes-hrl-paper-mazes-pick.toml", paper),
+        ("mazes-hrl-paper-window100.toml", paper),
     ];
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
