@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
 """Rewrites the copies of Table 1's figures in README.md and docs/*.md from results/table.json
 after `hrlnav report` has written it: every link `[x / y](results/table.md#<column>-<world>[-<figures>])`
-(tests/numbers.rs's form) gets the cell's figures at the decimals it had, bold kept. Prints each
-change; the prose around a figure is the writer's to reread.
+(tests/numbers.rs's form) gets the cell's figures at the decimals it had, bold kept; a copy of
+results/table.md's Table 1 (its header line, then its `| env | metric |` rows) gets that table's
+rows. Prints each change; the prose around a figure is the writer's to reread.
 
     python3 scripts/relink-figures.py [--check]
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import pathlib
 import re
@@ -78,14 +80,37 @@ def rewrite(text: str, cells: dict, where: str, changes: list) -> str:
     return LINK.sub(one, text)
 
 
+def copy_rows(text: str, table_md: str, where: str, changes: list) -> str:
+    """Under a line equal to table.md's Table 1 header, each row that table.md has (the same env
+    and metric) becomes table.md's row."""
+    lines = table_md.splitlines()
+    header = next(l for l in lines if l.startswith("| env | metric |"))
+    key = lambda l: tuple(c.strip() for c in l.split("|")[1:3])
+    block = itertools.takewhile(lambda l: l.startswith("|"), lines[lines.index(header) + 2:])
+    rows = {key(l): l for l in block}
+    out, under = [], False
+    for n, line in enumerate(text.split("\n")):
+        if line == header:
+            under = True
+        elif under and not line.startswith("|"):
+            under = False
+        elif under and key(line) in rows and rows[key(line)] != line:
+            changes.append(f"{where}:{n + 1}: Table 1's row {' '.join(key(line))} from results/table.md")
+            line = rows[key(line)]
+        out.append(line)
+    return "\n".join(out)
+
+
 def main() -> int:
     check = "--check" in sys.argv[1:]
     cells = cell_figures(json.loads((ROOT / "results/table.json").read_text()))
+    table_md = (ROOT / "results/table.md").read_text()
     files = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
     changes: list = []
     for path in files:
         text = path.read_text()
-        new = rewrite(text, cells, str(path.relative_to(ROOT)), changes)
+        where = str(path.relative_to(ROOT))
+        new = copy_rows(rewrite(text, cells, where, changes), table_md, where, changes)
         if new != text and not check:
             tmp = path.with_suffix(".md.tmp")
             tmp.write_text(new)
