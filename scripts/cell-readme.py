@@ -92,7 +92,7 @@ def main(out: pathlib.Path, config: str, spec: str, p3_options: str, tag: str = 
             "",
             "## Failures by kind",
             "",
-            f"`hrlnav eval --agent hrl --run RUN --trials 200 --seed 2000000 --failures failures` (validation trials, "
+            f"`hrlnav eval --agent {cfg['agent']} --run RUN --trials 200 --seed 2000000 --failures failures` (validation trials, "
             f"[`failures/`](failures/failures.json), a picture of one trial of each kind): {f['failed']} of {f['trials']} "
             f"failed: {kinds}. What the seeds' counts show, and why the cell is short: "
             f"[`docs/experiments.md`]({up}/docs/experiments.md), \"Table 1 like for like\".",

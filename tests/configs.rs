@@ -129,6 +129,9 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("rooms-hrl-paper-mazes-pick.toml", paper),
         ("mazes-hrl-paper-mazes-pick.toml", paper),
         ("mazes-hrl-paper-window100.toml", paper),
+        ("mazes-hrl-paper-goals40.toml", paper),
+        ("rooms-hrl-paper-tol20.toml", paper),
+        ("mazes-hrl-paper-tol20.toml", paper),
     ];
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
