@@ -13,7 +13,8 @@
 # trains `train --seed k` into results/COLUMN/WORLD-seed<k>, a further seed of the cell.
 # A hierarchy's p3 is then retrained on its frozen policy (`hrlnav train-p3`, on the paper's
 # inputs for hrl-paper, on the target's nearest return beyond the paper), and each paper-design
-# seed's failed validation trials are sorted by kind (`hrlnav eval --failures`, into failures/).
+# seed's failed validation trials are sorted by kind (`hrlnav eval --failures`, into failures/,
+# with one row per trial in failures/trials.csv).
 # The run trains in runs/cells/, which holds its checkpoint, so an interrupted spec resumes where
 # it stopped; results/COLUMN/WORLD[-seed<k>]/ gets everything but the checkpoint, and a README.md
 # that says how it was made; a spec given again trains only the sessions its curve.txt lacks.
@@ -70,7 +71,7 @@ for spec in "$@"; do
   case $column in *-paper) agent=${column%-paper} ;; *) agent= ;; esac
   if [ -n "$agent" ] && [ ! -f "$run/failures/failures.json" ]; then
     rm -rf "$run/failures"
-    "$bin" eval --agent "$agent" --run "$run" --trials 200 --seed 2000000 --failures "$run/failures" > /dev/null 2>> "$run.train.log"
+    "$bin" eval --agent "$agent" --run "$run" --trials 200 --seed 2000000 --failures "$run/failures" --trials-csv "$run/failures/trials.csv" > /dev/null 2>> "$run.train.log"
   fi
   out=$out_dir/$world$suffix
   rm -rf "$out"
