@@ -136,6 +136,7 @@ fn every_agent_config_loads_and_its_features_are_the_knobs_it_sets() {
         ("mazes-hrl-paper-upd1.toml", paper),
         ("rooms-hrl-paper-l2wide.toml", paper),
         ("mazes-hrl-paper-l2wide.toml", paper),
+        ("rooms-hrl-paper-l2wide-upd1.toml", paper),
     ];
     for (file, dims) in hrl {
         let cfg = RunConfig::load(&configs.join(file)).unwrap_or_err(&configs.join(file));
