@@ -169,6 +169,9 @@ def main() -> None:
 
     with open(args.base, "rb") as f:
         base = tomllib.load(f)
+    # A `base` key names a file beside args.base; each trial's sweep.toml lives elsewhere.
+    if "base" in base:
+        base["base"] = str((pathlib.Path(args.base).parent / base["base"]).resolve())
     out.mkdir(parents=True, exist_ok=True)
     (out / "space.json").write_text(json.dumps({"base": args.base, "space": space, "samples": args.samples, "rung_minutes": args.rung_minutes, "rung_steps": args.rung_steps, "rungs": args.rungs, "reduction": args.reduction, "grace": args.grace, "val_trials": args.val_trials, "validation_seed": VALIDATION_SEED}, indent=1) + "\n")
     ray.init(num_cpus=args.num_cpus, include_dashboard=False)

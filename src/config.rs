@@ -424,8 +424,7 @@ impl Config {
     /// top; any other section is an error naming it and the file.
     pub fn with_task_from(&self, path: &Path) -> Result<Config> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {origin}"))?;
-        let over: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;
+        let over = read_config_table(path)?;
         if let Some(k) = over.keys().find(|k| !TASK_SECTIONS.contains(&k.as_str())) {
             bail!("{origin}: section `{k}` cannot change under a trained agent (it learned on its run's); only {TASK_SECTIONS:?} can");
         }
@@ -459,11 +458,35 @@ fn validated(cfg: Config, origin: String) -> Result<Config> {
 pub fn load_over_defaults<T: DeserializeOwned>(defaults: &str, path: Option<&Path>) -> Result<T> {
     match path {
         None => parse_over_defaults(defaults, "", "<embedded defaults>"),
-        Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config file {}", p.display()))?;
-            parse_over_defaults(defaults, &text, &p.display().to_string())
-        }
+        Some(p) => parse_over_defaults(defaults, &read_config_file(p)?, &p.display().to_string()),
     }
+}
+
+/// How many files a chain of `base` keys may hold, so that a loop is an error.
+const MAX_BASES: usize = 8;
+
+/// The TOML text of the config file at `path`. A file may start from another with `base =
+/// "other.toml"` (relative to its own folder): the other is read first, the same way, and
+/// this file's fields override it, so that a candidate recipe states only what it changes.
+pub fn read_config_file(path: &Path) -> Result<String> {
+    Ok(toml::to_string(&read_config_table(path)?).expect("a TOML table serialises"))
+}
+
+/// [`read_config_file`], parsed.
+pub fn read_config_table(path: &Path) -> Result<toml::Table> {
+    read_over_bases(path, MAX_BASES)
+}
+
+fn read_over_bases(path: &Path, bases_left: usize) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {}", path.display()))?;
+    let mut table: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{}: invalid TOML: {e}", path.display()))?;
+    let Some(base) = table.remove("base") else { return Ok(table) };
+    let toml::Value::String(base) = base else { anyhow::bail!("{}: field `base`: expected the path of a config file", path.display()) };
+    anyhow::ensure!(bases_left > 0, "{}: field `base`: more than {MAX_BASES} files deep (a loop?)", path.display());
+    let base_path = path.parent().unwrap_or(Path::new("")).join(&base);
+    let mut merged = read_over_bases(&base_path, bases_left - 1).with_context(|| format!("{}: field `base` = \"{base}\"", path.display()))?;
+    merge(&mut merged, table);
+    Ok(merged)
 }
 
 /// Parses `text` (named `origin` in errors) deep-merged over `defaults`.

@@ -251,10 +251,9 @@ impl RunConfig {
         Ok(env)
     }
 
-    /// Reads a run config file.
+    /// Reads a run config file (with its `base` files, [`crate::config::read_config_file`]).
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {}", path.display()))?;
-        Self::from_toml_str(&text, &path.display().to_string())
+        Self::from_toml_str(&crate::config::read_config_file(path)?, &path.display().to_string())
     }
 
     /// Parses `text` (named `origin` in errors) over both embedded defaults.

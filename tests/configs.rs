@@ -246,3 +246,33 @@ fn a_runs_config_holds_only_what_its_agent_reads() {
     let err = RunConfig::from_toml_str("agent = \"flat\"\n[collect]\nbuffer_size = 0\n", "bad.toml").unwrap_err().to_string();
     assert!(err.contains("bad.toml") && err.contains("collect.buffer_size"), "{err}");
 }
+
+#[test]
+fn a_config_with_a_base_is_its_base_with_the_fields_it_names() {
+    let configs = root().join("configs");
+    let load = |f: &str| RunConfig::load(&configs.join(f)).unwrap_or_err(&configs.join(f));
+    let (base, probe) = (load("rooms-hrl-paper.toml"), load("rooms-hrl-paper-tol20.toml"));
+    assert_eq!((base.run.hrl.subgoal_threshold, probe.run.hrl.subgoal_threshold), (0.15, 0.2));
+    let mut back = probe.clone();
+    back.run.hrl.subgoal_threshold = base.run.hrl.subgoal_threshold;
+    assert_eq!(back.run, base.run, "only the named field differs");
+    assert_eq!(toml::to_string(&back.sim).unwrap(), toml::to_string(&base.sim).unwrap());
+
+    let dir = std::env::temp_dir().join(format!("hrlnav-config-base-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let write = |name: &str, text: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let missing = write("missing.toml", "base = \"nowhere.toml\"\n");
+    let err = format!("{:#}", RunConfig::load(&missing).unwrap_err());
+    assert!(err.contains("missing.toml: field `base` = \"nowhere.toml\"") && err.contains("cannot read config file"), "{err}");
+    let looped = write("loop.toml", "base = \"loop.toml\"\n");
+    let err = format!("{:#}", RunConfig::load(&looped).unwrap_err());
+    assert!(err.contains("files deep (a loop?)"), "{err}");
+    let typed = write("typed.toml", "base = 3\n");
+    let err = format!("{:#}", RunConfig::load(&typed).unwrap_err());
+    assert!(err.contains("typed.toml: field `base`: expected the path of a config file"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -68,7 +68,7 @@ impl TaskConfig {
     pub fn load_pendulum(path: Option<&Path>) -> Result<Self> {
         let origin = path.map_or("<embedded defaults>".into(), |p| p.display().to_string());
         let text = match path {
-            Some(p) => std::fs::read_to_string(p).with_context(|| format!("cannot read config file {}", p.display()))?,
+            Some(p) => crate::config::read_config_file(p)?,
             None => String::new(),
         };
         let mut user: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{origin}: invalid TOML: {e}"))?;

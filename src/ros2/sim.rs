@@ -13,7 +13,7 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use ros2_client::Publisher;
 use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
 use serde::Serialize;
@@ -73,8 +73,7 @@ impl EpisodeLine {
 /// The simulator config at `path`: a run's `config.toml` gives its simulator sections.
 pub fn sim_config(path: Option<&Path>) -> Result<Config> {
     let Some(path) = path else { return Config::load(None) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config file {}", path.display()))?;
-    let table: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{}: invalid TOML: {e}", path.display()))?;
+    let table = crate::config::read_config_table(path)?;
     if table.contains_key("agent") { Ok(RunConfig::load(path)?.sim) } else { Config::load(Some(path)) }
 }
 
